@@ -1,0 +1,1 @@
+"""Quarter-bike suspension tuning: drive the QuarterBike FMU and optimize its design."""
