@@ -1,0 +1,333 @@
+"""Build the QuarterBike FMI 2.0 Co-Simulation FMU from fmu_src/.
+
+    python build_fmu.py [--out build/QuarterBike.fmu] [--cc gcc]
+
+Compiles the C sources with the system C compiler against the FMI 2.0 headers that
+ship inside the installed fmpy package, generates modelDescription.xml from the one
+variable list (fmu_src/variables.def), packs binary, sources and a demo terrain table
+into the FMU, and validates the result with fmpy. The same sources give a byte-identical
+FMU, so rebuilding is idempotent.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+ROOT = Path(__file__).resolve().parent
+SOURCE_DIR = ROOT / "fmu_src"
+DEFAULT_OUTPUT = ROOT / "build" / "QuarterBike.fmu"
+MODEL_IDENTIFIER = "QuarterBike"
+C_SOURCES = ["fmi2_cosim.c", "simulation.c", "model.c", "dopri5.c", "terrain_table.c", "variables.c"]
+DEMO_TERRAIN = "demo_terrain.csv"
+DEMO_TERRAIN_SEED = 1
+CFLAGS = ["-std=c11", "-O2", "-Wall", "-Wextra", "-ffp-contract=off"]
+
+# Base-unit exponents (kg, m, s) of every unit variables.def uses.
+UNITS = {
+    "1": {}, "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
+    "kg": {"kg": 1}, "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1},
+    "s/m": {"s": 1, "m": -1}, "s": {"s": 1}, "m2/s3": {"m": 2, "s": -3},
+}
+LOG_CATEGORIES = {
+    "logStatusWarning": "Warnings (e.g. the run passes the end of the terrain table); only with logging on",
+    "logStatusDiscard": "Why a doStep was discarded (always reported)",
+    "logStatusError": "Errors: bad arguments, calls in the wrong state, bad parameters or tables (always reported)",
+}
+
+
+class BuildError(RuntimeError):
+    """A build step failed; the message says what to do about it."""
+
+
+# ---- The variable list ------------------------------------------------------------------
+
+@dataclass
+class Variable:
+    kind: str                 # the macro name in variables.def
+    name: str
+    value_reference: int
+    description: str
+    start: str | None = None
+    unit: str | None = None
+    attributes: dict = field(default_factory=dict)   # min / max of the type element
+
+    @property
+    def type_name(self) -> str:
+        return {"INTEGER_PARAMETER": "Integer", "INTEGER_OUTPUT": "Integer",
+                "STRING_PARAMETER": "String"}.get(self.kind, "Real")
+
+    @property
+    def causality(self) -> str:
+        return self.kind.split("_")[-1].lower()
+
+
+@dataclass
+class ModelInfo:
+    variables: list[Variable]
+    default_experiment: dict[str, str]
+
+
+_ENTRY = re.compile(r"^(REAL_PARAMETER|INTEGER_PARAMETER|STRING_PARAMETER|REAL_INPUT|REAL_OUTPUT|"
+                    r"INTEGER_OUTPUT|DEFAULT_EXPERIMENT)\s*\((.*)\)\s*$")
+_ARGUMENT = re.compile(r'\s*("(?:[^"\\]|\\.)*"|[^,]+?)\s*(?:,|$)')
+_BOUNDS = {"ANY": {}, "POSITIVE": {"min": "0"}, "NONNEGATIVE": {"min": "0"}, "NEGATIVE": {"max": "0"}}
+
+
+def _arguments(text: str) -> list[str]:
+    return [a[1:-1] if a.startswith('"') else a for a in _ARGUMENT.findall(text)]
+
+
+def parse_variables(path: Path = SOURCE_DIR / "variables.def") -> ModelInfo:
+    """Read variables.def: the entries at the start of a line, outside comments."""
+    variables, experiment = [], {}
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        match = _ENTRY.match(line.strip())
+        if not match or line.startswith("#"):
+            continue
+        kind, args = match.group(1), _arguments(match.group(2))
+        try:
+            if kind == "DEFAULT_EXPERIMENT":
+                experiment = dict(zip(("startTime", "stopTime", "tolerance", "stepSize"), args, strict=True))
+                continue
+            variables.append(_variable(kind, args))
+        except (ValueError, KeyError) as error:
+            raise BuildError(f"{path}:{number}: malformed {kind} entry ({error})") from error
+    references = [v.value_reference for v in variables]
+    if len(set(references)) != len(references):
+        raise BuildError(f"{path}: value references are not unique")
+    return ModelInfo(variables, experiment)
+
+
+def _variable(kind: str, args: list[str]) -> Variable:
+    if kind == "REAL_PARAMETER":
+        name, vr, start, unit, bound, description = args
+        return Variable(kind, name, int(vr), description, start, unit, dict(_BOUNDS[bound]))
+    if kind == "INTEGER_PARAMETER":
+        name, vr, start, low, high, description = args
+        return Variable(kind, name, int(vr), description, start, attributes={"min": low, "max": high})
+    if kind == "STRING_PARAMETER":
+        name, vr, start, description = args
+        return Variable(kind, name, int(vr), description, start)
+    if kind == "REAL_INPUT":
+        name, vr, start, unit, description = args
+        return Variable(kind, name, int(vr), description, start, unit)
+    if kind == "REAL_OUTPUT":
+        name, vr, unit, description = args
+        return Variable(kind, name, int(vr), description, unit=unit)
+    name, vr, description = args
+    return Variable(kind, name, int(vr), description)
+
+
+# ---- modelDescription.xml ---------------------------------------------------------------
+
+def _number(text: str) -> str:
+    """C literal to XML number: '1.0e-6' stays, '6000.0' becomes '6000'."""
+    value = float(text)
+    return repr(int(value)) if value.is_integer() and abs(value) < 1e15 else repr(value)
+
+
+def model_description(info: ModelInfo, guid: str) -> bytes:
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": MODEL_IDENTIFIER, "guid": guid,
+        "description": "Quarter-bike suspension: frame and wheel masses, nonlinear spring, "
+                       "four-regime damper and tire, rolling over tabulated terrain",
+        "generationTool": "build_fmu.py", "variableNamingConvention": "flat",
+        "numberOfEventIndicators": "0"})
+    cosim = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": MODEL_IDENTIFIER, "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "true", "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true"})
+    sources = ET.SubElement(cosim, "SourceFiles")
+    for name in C_SOURCES:
+        ET.SubElement(sources, "File", {"name": name})
+
+    units = ET.SubElement(root, "UnitDefinitions")
+    for unit in sorted({v.unit for v in info.variables if v.unit}):
+        ET.SubElement(ET.SubElement(units, "Unit", {"name": unit}), "BaseUnit",
+                      {k: str(e) for k, e in UNITS[unit].items()})
+    categories = ET.SubElement(root, "LogCategories")
+    for name, description in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", {"name": name, "description": description})
+    ET.SubElement(root, "DefaultExperiment", {k: _number(v) for k, v in info.default_experiment.items()})
+
+    variables = ET.SubElement(root, "ModelVariables")
+    outputs = []
+    for index, v in enumerate(info.variables, 1):
+        variables.append(_scalar_variable(v))
+        if v.causality == "output":
+            outputs.append(index)
+    structure = ET.SubElement(root, "ModelStructure")
+    for section in ("Outputs", "InitialUnknowns"):
+        element = ET.SubElement(structure, section)
+        for index in outputs:
+            ET.SubElement(element, "Unknown", {"index": str(index)})
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _scalar_variable(v: Variable) -> ET.Element:
+    if v.causality == "parameter":
+        attributes = {"causality": "parameter", "variability": "fixed", "initial": "exact"}
+    elif v.causality == "input":
+        attributes = {"causality": "input", "variability": "continuous"}
+    else:
+        attributes = {"causality": "output",
+                      "variability": "continuous" if v.type_name == "Real" else "discrete"}
+    element = ET.Element("ScalarVariable", {"name": v.name, "valueReference": str(v.value_reference),
+                                            "description": v.description, **attributes})
+    typed = {}
+    if v.start is not None:
+        typed["start"] = v.start if v.type_name == "String" else _number(v.start)
+    if v.unit:
+        typed["unit"] = v.unit
+    typed.update(v.attributes)
+    ET.SubElement(element, v.type_name, typed)
+    return element
+
+
+# ---- Compiling --------------------------------------------------------------------------
+
+def fmi_headers() -> Path:
+    """The FMI 2.0 headers inside the installed fmpy package."""
+    try:
+        import fmpy
+    except ImportError as error:
+        raise BuildError("fmpy is not installed: run `pip install -e .` first") from error
+    headers = Path(fmpy.__file__).parent / "c-code"
+    if not (headers / "fmi2Functions.h").is_file():
+        raise BuildError(f"fmpy {fmpy.__version__} ships no FMI 2.0 headers in {headers}; "
+                         "upgrade it with `pip install -U fmpy`")
+    return headers
+
+
+def find_compiler(requested: str | None = None) -> str:
+    candidates = [requested] if requested else [os.environ.get("CC"), "cc", "gcc", "clang"]
+    for candidate in filter(None, candidates):
+        if shutil.which(candidate):
+            return candidate
+    raise BuildError("no C compiler found" + (f" ('{requested}' is not on PATH)" if requested else "")
+                     + ": install one (e.g. `apt-get install gcc`) or name it with --cc or $CC")
+
+
+def compile_c(sources: list[Path], output: Path, include_dirs: list[Path], *, shared: bool,
+              compiler: str | None = None, extra_flags: list[str] = ()) -> Path:
+    """Compile sources into a shared library or an executable; raise BuildError on failure."""
+    output.parent.mkdir(parents=True, exist_ok=True)
+    command = [find_compiler(compiler), *CFLAGS, *extra_flags,
+               *(["-shared", "-fPIC"] if shared else []),
+               *[f"-I{d}" for d in include_dirs], *map(str, sources), "-o", str(output), "-lm"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"compilation failed:\n{' '.join(command)}\n{result.stderr}")
+    return output
+
+
+def source_guid() -> str:
+    """A GUID that changes exactly when the sources or the variable list change."""
+    digest = hashlib.sha256()
+    for path in sorted(SOURCE_DIR.iterdir()):
+        if path.is_file():
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
+
+
+def write_guid_header(directory: Path, guid: str) -> Path:
+    path = directory / "guid.h"
+    path.write_text("/* Generated by build_fmu.py: the GUID of modelDescription.xml. */\n"
+                    f'#define QUARTERBIKE_GUID "{guid}"\n')
+    return path
+
+
+# ---- Packing and validating -------------------------------------------------------------
+
+def _platform() -> tuple[str, str]:
+    from fmpy import platform, sharedLibraryExtension
+    return platform, sharedLibraryExtension
+
+
+def _write_zip(archive: Path, files: dict[str, bytes]) -> None:
+    """A deterministic zip: sorted entries, fixed timestamps."""
+    archive.parent.mkdir(parents=True, exist_ok=True)
+    temporary = archive.with_suffix(".fmu.partial")
+    with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(files):
+            entry = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            entry.external_attr = 0o644 << 16
+            entry.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(entry, files[name])
+    temporary.replace(archive)
+
+
+def demo_terrain_csv(directory: Path) -> Path:
+    sys.path.insert(0, str(ROOT))
+    from orchestrator import terrain
+    time, height = terrain.table(DEMO_TERRAIN_SEED)
+    return terrain.write_table(directory / DEMO_TERRAIN, time, height)
+
+
+def validate(fmu: Path) -> None:
+    """fmpy's model-description validation, then a one-second run on the demo table."""
+    from fmpy import simulate_fmu
+    from fmpy.validation import validate_fmu
+    problems = validate_fmu(str(fmu))
+    if problems:
+        raise BuildError("fmpy rejects the FMU:\n  " + "\n  ".join(problems))
+    result = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.1,
+                          start_values={"terrain_file": DEMO_TERRAIN}, output=["y1", "int_a1_sq"])
+    import numpy as np
+    if not np.isfinite(np.array(result.tolist(), dtype=float)).all():
+        raise BuildError("the FMU ran but produced NaN outputs on the demo terrain")
+
+
+def build(output: Path = DEFAULT_OUTPUT, compiler: str | None = None, check: bool = True) -> Path:
+    info = parse_variables()
+    guid = source_guid()
+    platform, extension = _platform()
+    with tempfile.TemporaryDirectory() as scratch:
+        scratch = Path(scratch)
+        write_guid_header(scratch, guid)
+        binary = compile_c([SOURCE_DIR / s for s in C_SOURCES], scratch / (MODEL_IDENTIFIER + extension),
+                           [SOURCE_DIR, scratch, fmi_headers()], shared=True, compiler=compiler)
+        files = {
+            "modelDescription.xml": model_description(info, guid),
+            f"binaries/{platform}/{MODEL_IDENTIFIER}{extension}": binary.read_bytes(),
+            f"resources/{DEMO_TERRAIN}": demo_terrain_csv(scratch).read_bytes(),
+            "sources/guid.h": (scratch / "guid.h").read_bytes(),
+        }
+        for path in sorted(SOURCE_DIR.iterdir()):
+            if path.suffix in {".c", ".h", ".def"}:
+                files[f"sources/{path.name}"] = path.read_bytes()
+        _write_zip(output, files)
+    if check:
+        validate(output)
+    return output
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUTPUT, help="FMU to write (default: %(default)s)")
+    parser.add_argument("--cc", help="C compiler (default: $CC, cc, gcc or clang)")
+    parser.add_argument("--no-validate", action="store_true", help="skip the fmpy validation")
+    args = parser.parse_args(argv)
+    try:
+        fmu = build(args.out, args.cc, check=not args.no_validate)
+    except BuildError as error:
+        print(f"build_fmu: {error}", file=sys.stderr)
+        return 1
+    print(f"built and validated {fmu}" if not args.no_validate else f"built {fmu}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+#include <float.h>
+#include <math.h>
+
+#include "dopri5.h"
+
+/* Dormand-Prince 5(4) tableau. */
+static const double C2 = 1.0 / 5, C3 = 3.0 / 10, C4 = 4.0 / 5, C5 = 8.0 / 9;
+static const double A21 = 1.0 / 5;
+static const double A31 = 3.0 / 40, A32 = 9.0 / 40;
+static const double A41 = 44.0 / 45, A42 = -56.0 / 15, A43 = 32.0 / 9;
+static const double A51 = 19372.0 / 6561, A52 = -25360.0 / 2187, A53 = 64448.0 / 6561, A54 = -212.0 / 729;
+static const double A61 = 9017.0 / 3168, A62 = -355.0 / 33, A63 = 46732.0 / 5247, A64 = 49.0 / 176,
+                    A65 = -5103.0 / 18656;
+/* Fifth-order weights (also the last stage row, which makes the method FSAL). */
+static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -2187.0 / 6784,
+                    B6 = 11.0 / 84;
+/* Fifth minus fourth order weights: the embedded error estimate. */
+static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920, E5 = -17253.0 / 339200,
+                    E6 = 22.0 / 525, E7 = -1.0 / 40;
+
+/* Step-size control (Hairer's dopri5 constants). */
+static const double SAFETY = 0.9, FACTOR_MIN = 0.2, FACTOR_MAX = 10.0;
+static const double PI_BETA = 0.04, PI_ALPHA = 0.2 - 0.04 * 0.75;
+
+void dopri5_init(Dopri5 *s, int n, int n_controlled, double t0, const double *y0)
+{
+    s->n = n;
+    s->n_controlled = n_controlled;
+    s->t = t0;
+    for (int i = 0; i < n; i++) s->y[i] = y0[i];
+    s->h = 0.0;
+    s->f0_valid = 0;
+    s->previous_error = 1e-4;
+    s->n_accepted = s->n_rejected = 0;
+}
+
+void dopri5_invalidate(Dopri5 *s)
+{
+    s->f0_valid = 0;
+}
+
+static double scaled_rms(const Dopri5 *s, const Dopri5Settings *c, const double *v,
+                         const double *y_a, const double *y_b)
+{
+    double sum = 0.0;
+    for (int i = 0; i < s->n_controlled; i++) {
+        const double scale = c->atol + c->rtol * fmax(fabs(y_a[i]), fabs(y_b[i]));
+        const double r = v[i] / scale;
+        sum += r * r;
+    }
+    return sqrt(sum / s->n_controlled);
+}
+
+/* Starting step (Hairer, Norsett & Wanner, II.4): an Euler probe of the curvature. */
+static double initial_step(const Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, void *ctx,
+                           double span)
+{
+    double y1[DOPRI5_MAX_DIM], f1[DOPRI5_MAX_DIM], df[DOPRI5_MAX_DIM];
+    const double d0 = scaled_rms(s, c, s->y, s->y, s->y);
+    const double d1 = scaled_rms(s, c, s->f0, s->y, s->y);
+    double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+    h0 = fmin(h0, span);
+    for (int i = 0; i < s->n; i++) y1[i] = s->y[i] + h0 * s->f0[i];
+    rhs(ctx, s->t + h0, y1, f1);
+    for (int i = 0; i < s->n; i++) df[i] = (f1[i] - s->f0[i]) / h0;
+    const double d2 = scaled_rms(s, c, df, s->y, s->y);
+    const double dmax = fmax(d1, d2);
+    const double h1 = dmax <= 1e-15 ? fmax(1e-6, h0 * 1e-3) : pow(0.01 / dmax, 1.0 / 5.0);
+    const double h = fmin(100.0 * h0, h1);
+    return isfinite(h) && h > 0.0 ? fmin(h, span) : fmin(1e-6, span);
+}
+
+/* One trial step of size h from (t, y); returns the scaled error (inf if non-finite). */
+static double trial_step(const Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, void *ctx,
+                         double h, double *y_new, double *f_new)
+{
+    const int n = s->n;
+    const double *y = s->y, *k1 = s->f0;
+    double k2[DOPRI5_MAX_DIM], k3[DOPRI5_MAX_DIM], k4[DOPRI5_MAX_DIM], k5[DOPRI5_MAX_DIM],
+           k6[DOPRI5_MAX_DIM], stage[DOPRI5_MAX_DIM], error[DOPRI5_MAX_DIM];
+    const double t = s->t;
+
+    for (int i = 0; i < n; i++) stage[i] = y[i] + h * A21 * k1[i];
+    rhs(ctx, t + C2 * h, stage, k2);
+    for (int i = 0; i < n; i++) stage[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+    rhs(ctx, t + C3 * h, stage, k3);
+    for (int i = 0; i < n; i++) stage[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+    rhs(ctx, t + C4 * h, stage, k4);
+    for (int i = 0; i < n; i++)
+        stage[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+    rhs(ctx, t + C5 * h, stage, k5);
+    for (int i = 0; i < n; i++)
+        stage[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+    rhs(ctx, t + h, stage, k6);
+    for (int i = 0; i < n; i++)
+        y_new[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
+    rhs(ctx, t + h, y_new, f_new);
+    for (int i = 0; i < n; i++) {
+        if (!isfinite(y_new[i]) || !isfinite(f_new[i])) return INFINITY;
+        error[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * f_new[i]);
+    }
+    const double err = scaled_rms(s, c, error, y, y_new);
+    return isfinite(err) ? err : INFINITY;
+}
+
+Dopri5Status dopri5_advance(Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, void *ctx,
+                            double t_end)
+{
+    if (!s->f0_valid) {
+        rhs(ctx, s->t, s->y, s->f0);
+        s->f0_valid = 1;
+    }
+    if (t_end <= s->t) return DOPRI5_OK;
+    if (s->h <= 0.0) s->h = initial_step(s, c, rhs, ctx, t_end - s->t);
+
+    long steps = 0;
+    int last_rejected = 0;
+    while (s->t < t_end) {
+        const double floor = 64.0 * DBL_EPSILON * fmax(fabs(s->t), 1.0);
+        if (s->h < floor) return DOPRI5_STEP_TOO_SMALL;
+        if (steps++ >= c->max_steps) return DOPRI5_TOO_MANY_STEPS;
+
+        /* Never step past t_end; land on it exactly when the rest is (nearly) one step. */
+        const int reaches_end = s->t + s->h * (1.0 + 1e-9) >= t_end;
+        const double h = reaches_end ? t_end - s->t : s->h;
+
+        double y_new[DOPRI5_MAX_DIM], f_new[DOPRI5_MAX_DIM];
+        const double err = trial_step(s, c, rhs, ctx, h, y_new, f_new);
+
+        if (err <= 1.0) {
+            /* PI controller: grow gently, and not at all right after a rejection. */
+            double factor = SAFETY * pow(fmax(err, 1e-10), -PI_ALPHA) * pow(s->previous_error, PI_BETA);
+            factor = fmin(FACTOR_MAX, fmax(FACTOR_MIN, factor));
+            if (last_rejected) factor = fmin(factor, 1.0);
+            s->t = reaches_end ? t_end : s->t + h;
+            for (int i = 0; i < s->n; i++) {
+                s->y[i] = y_new[i];
+                s->f0[i] = f_new[i];
+            }
+            s->previous_error = fmax(err, 1e-4);
+            s->n_accepted++;
+            /* A step shortened to land on t_end says little about the next one's size. */
+            s->h = reaches_end ? fmax(s->h, h * factor) : h * factor;
+            last_rejected = 0;
+        } else {
+            /* Shrink by the error estimate; a non-finite trial shrinks by the largest factor. */
+            const double factor = isfinite(err) ? fmax(FACTOR_MIN, SAFETY * pow(err, -0.2)) : FACTOR_MIN;
+            s->h = h * factor;
+            s->n_rejected++;
+            last_rejected = 1;
+        }
+    }
+    return DOPRI5_OK;
+}
+
+const char *dopri5_status_message(Dopri5Status status)
+{
+    switch (status) {
+    case DOPRI5_OK: return "ok";
+    case DOPRI5_STEP_TOO_SMALL: return "step size fell below the floor (stiff or singular dynamics)";
+    case DOPRI5_TOO_MANY_STEPS: return "max_steps integrator steps taken before the communication point";
+    }
+    return "unknown integrator status";
+}

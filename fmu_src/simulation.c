@@ -1,0 +1,71 @@
+#include "simulation.h"
+
+double simulation_ground(Simulation *sim, double t, double *slope)
+{
+    if (sim->table) return terrain_table_height(sim->table, t, &sim->table_cursor, slope);
+    if (slope) *slope = sim->y_ground_slope;
+    return sim->y_ground + sim->y_ground_slope * (t - sim->input_time);
+}
+
+/* Right-hand side of the integrated system: mechanics plus the objective integrands. */
+static void rhs(void *context, double t, const double *y, double *dydt)
+{
+    Simulation *sim = context;
+    Outputs q;
+    model_quantities(&sim->p, y, simulation_ground(sim, t, NULL), &q);
+    dydt[STATE_Y1] = y[STATE_V1];
+    dydt[STATE_V1] = q.a1;
+    dydt[STATE_Y2] = y[STATE_V2];
+    dydt[STATE_V2] = q.a2;
+    dydt[STATE_INT_GAP] = q.gap;
+    dydt[STATE_INT_A1_SQ] = q.a1 * q.a1;
+}
+
+const char *simulation_start(Simulation *sim, double t0)
+{
+    double slope, y[SIMULATION_STATES] = {0};
+    sim->input_time = t0;
+    const double yg = simulation_ground(sim, t0, &slope);
+    const char *problem = model_initial_state(&sim->p, yg, slope, y);
+    if (problem) return problem;
+    /* Only the mechanical states take part in error control; the integrals follow them. */
+    dopri5_init(&sim->solver, SIMULATION_STATES, MECHANICAL_STATES, t0, y);
+    return NULL;
+}
+
+Dopri5Status simulation_advance(Simulation *sim, double t_end)
+{
+    const Dopri5Settings settings = {sim->rtol, sim->p.abs_tol, sim->p.max_steps};
+    return dopri5_advance(&sim->solver, &settings, rhs, sim, t_end);
+}
+
+void simulation_set_ground_input(Simulation *sim, double y_ground)
+{
+    sim->y_ground = y_ground;
+    sim->y_ground_slope = 0.0;
+    sim->input_time = sim->solver.t;
+    if (!sim->table) dopri5_invalidate(&sim->solver);
+}
+
+void simulation_set_ground_slope(Simulation *sim, double slope)
+{
+    /* Re-anchor at the current time so the held value stays continuous. */
+    sim->y_ground = simulation_ground(sim, sim->solver.t, NULL);
+    sim->input_time = sim->solver.t;
+    sim->y_ground_slope = slope;
+    if (!sim->table) dopri5_invalidate(&sim->solver);
+}
+
+void simulation_outputs(Simulation *sim, Outputs *out)
+{
+    const double *y = sim->solver.y;
+    model_quantities(&sim->p, y, simulation_ground(sim, sim->solver.t, NULL), out);
+    out->y1 = y[STATE_Y1];
+    out->v1 = y[STATE_V1];
+    out->y2 = y[STATE_Y2];
+    out->v2 = y[STATE_V2];
+    out->int_gap = y[STATE_INT_GAP];
+    out->int_a1_sq = y[STATE_INT_A1_SQ];
+    out->n_steps = sim->solver.n_accepted;
+    out->n_rejected = sim->solver.n_rejected;
+}

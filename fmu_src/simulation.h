@@ -1,0 +1,43 @@
+/*
+ * One quarter-bike run: the model, its ground source and the integrator, with the
+ * objective integrals carried as quadrature states. Independent of FMI, so the same
+ * code runs inside the FMU and in a plain C loop.
+ */
+#ifndef QUARTERBIKE_SIMULATION_H
+#define QUARTERBIKE_SIMULATION_H
+
+#include "dopri5.h"
+#include "model.h"
+#include "terrain_table.h"
+
+/* Integrated state: the mechanical states, then the objective integrals. */
+enum { STATE_INT_GAP = MECHANICAL_STATES, STATE_INT_A1_SQ, SIMULATION_STATES };
+
+typedef struct {
+    Parameters p;
+    double rtol;
+    /* Ground: the table when one is loaded, else the input held with its slope
+     * y_ground + y_ground_slope * (t - input_time). */
+    const TerrainTable *table;
+    size_t table_cursor;
+    double y_ground, y_ground_slope, input_time;
+    Dopri5 solver;
+} Simulation;
+
+/* Ground height and slope at time t. */
+double simulation_ground(Simulation *sim, double t, double *slope);
+
+/* Set the initial state at time t0 from sim->p. NULL on success, else the reason. */
+const char *simulation_start(Simulation *sim, double t0);
+
+/* Advance to t_end (one communication step). */
+Dopri5Status simulation_advance(Simulation *sim, double t_end);
+
+/* Set a new ground input value at the current time (slope reset to 0). */
+void simulation_set_ground_input(Simulation *sim, double y_ground);
+void simulation_set_ground_slope(Simulation *sim, double slope);
+
+/* All outputs at the current time. */
+void simulation_outputs(Simulation *sim, Outputs *out);
+
+#endif

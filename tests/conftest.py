@@ -1,0 +1,18 @@
+"""Shared fixtures: the FMU is built once per test session from the working tree."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import build_fmu  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def fmu_path() -> Path:
+    """A freshly built and validated FMU at the project's default location."""
+    return build_fmu.build(build_fmu.DEFAULT_OUTPUT)

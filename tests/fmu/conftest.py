@@ -1,0 +1,33 @@
+from __future__ import annotations
+
+import pytest
+
+from orchestrator import terrain
+
+from .fmi_helpers import Unzipped
+
+
+@pytest.fixture(scope="session")
+def unzipped(fmu_path, tmp_path_factory) -> Unzipped:
+    return Unzipped(fmu_path, tmp_path_factory.mktemp("fmu"))
+
+
+@pytest.fixture
+def instance(unzipped):
+    made = []
+
+    def make(**kwargs):
+        made.append(unzipped.instance(**kwargs))
+        return made[-1]
+
+    yield make
+    for inst in made:
+        inst.free()
+
+
+@pytest.fixture(scope="session")
+def terrain_csv(tmp_path_factory):
+    """The terrain table of seed 3 (1 ms spacing), as the FMU reads it."""
+    time, height = terrain.table(3)
+    path = terrain.write_table(tmp_path_factory.mktemp("terrain") / "seed3.csv", time, height)
+    return path, time, height

@@ -1,0 +1,214 @@
+"""The FMU as a library: state machine, argument checks, terrain table errors, FMU state,
+independent instances. Every misuse must return fmi2Error with a message, never crash."""
+from __future__ import annotations
+
+import ctypes
+
+import pytest
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
+
+from .fmi_helpers import DISCARD, ERROR, OK, call
+
+
+def test_calls_in_the_wrong_state_are_errors(instance):
+    inst = instance()
+    assert inst.step(0.0, 0.1) == ERROR                      # before initialization
+    assert "fmi2DoStep must not be called" in inst.log_text()
+    assert inst.start() == OK
+    assert inst.set(k1=5000.0) == ERROR                      # fixed parameter after init
+    assert "k1" in inst.messages[-1][2]
+    assert call(inst.slave.setupExperiment, tolerance=1e-4) == ERROR
+    assert call(inst.slave.terminate) == OK
+    assert inst.step(0.0, 0.1) == ERROR                      # after terminate
+
+
+def test_unknown_value_references_and_null_pointers_are_errors(instance):
+    inst = instance()
+    assert inst.start() == OK
+    slave, c = inst.slave, inst.slave.component
+    value = (ctypes.c_double * 1)()
+    vr = (ctypes.c_uint * 1)(9999)
+    assert call(slave.fmi2GetReal, c, vr, 1, value) == ERROR
+    assert "value reference 9999" in inst.log_text()
+    vr[0] = inst.vr("n_steps")                               # an Integer asked for as Real
+    assert call(slave.fmi2GetReal, c, vr, 1, value) == ERROR
+    assert call(slave.fmi2GetReal, c, None, 1, value) == ERROR
+    assert call(slave.fmi2GetReal, c, vr, 1, None) == ERROR
+    assert "null array" in inst.log_text()
+    assert call(slave.fmi2GetReal, None, vr, 1, value) == ERROR
+    assert call(slave.fmi2GetReal, c, None, 0, None) == OK    # nothing asked, nothing read
+
+
+@pytest.mark.parametrize("name, value", [("m1", 0.0), ("m2", -5.0), ("travel", 0.0), ("k1", -1.0),
+                                         ("b_RL", -0.1), ("v_cross_C", 1.0), ("v_cross_R", 0.0),
+                                         ("tire_thickness", float("nan")), ("abs_tol", 0.0),
+                                         ("k2", float("inf"))])
+def test_unphysical_or_non_finite_parameters_are_rejected(instance, name, value):
+    inst = instance()
+    assert inst.set(**{name: value}) == ERROR
+    assert f"parameter {name}" in inst.log_text()
+    assert inst.start() == OK                                # the instance is still usable
+
+
+@pytest.mark.parametrize("name, value", [("start_mode", 2), ("max_steps", 0)])
+def test_out_of_range_integers_are_rejected(instance, name, value):
+    inst = instance()
+    assert inst.set(**{name: value}) == ERROR
+    assert f"parameter {name}" in inst.log_text()
+
+
+def test_bad_tolerance_and_step_size_are_errors(instance):
+    inst = instance()
+    assert call(inst.slave.setupExperiment, tolerance=-1.0) == ERROR
+    assert inst.start() == OK
+    assert inst.step(0.0, 0.0) == ERROR
+    assert inst.step(0.5, 0.1) == ERROR                      # not the FMU's current time
+    assert "differs from the FMU's time" in inst.log_text()
+
+
+@pytest.mark.parametrize("content, problem", [
+    (None, "cannot open terrain table"),
+    ("", "has 0 data rows"),
+    ("time,y_ground\n", "has 0 data rows"),
+    ("time,y_ground\n0,0\n", "has 1 data rows"),
+    ("time,y_ground\n0,0\n0.001,0.1\n0.002,abc\n", "line 4: expected two finite numbers"),
+    ("time,y_ground\n0,0\n0.002,0.1\n0.001,0.2\n", "line 4: time 0.001 does not increase"),
+    ("0,0\n0.001,0.1\n0.001,0.2\n", "line 3: time 0.001 does not increase"),
+    ("time,y_ground\n0,0\n0.001,0.1,7\n", "line 3: expected two finite numbers"),
+    ("time,y_ground\n0,0\n0.001,nan\n", "line 3: expected two finite numbers"),
+])
+def test_malformed_terrain_tables_name_the_file_and_line(instance, tmp_path, content, problem):
+    path = tmp_path / "terrain.csv"
+    if content is not None:
+        path.write_text(content)
+    inst = instance()
+    assert inst.start(terrain_file=str(path)) == ERROR
+    assert problem in inst.log_text()
+    assert str(path) in inst.log_text()
+    assert call(inst.slave.reset) == OK                      # recoverable: reset and start again
+    assert inst.start() == OK
+
+
+def test_relative_terrain_file_resolves_against_resources(instance):
+    inst = instance()
+    assert inst.start(terrain_file="demo_terrain.csv") == OK
+    assert inst.step(0.0, 1.0) == OK
+    assert inst.get("yg") != 0.0
+
+
+def test_table_is_parsed_once_while_the_name_is_unchanged(instance, tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_text("time,y_ground\n0,0\n10,-1\n")
+    inst = instance()
+    assert inst.start(terrain_file=str(path)) == OK
+    path.write_text("this is no longer a table\n")           # parsing it again would fail
+    assert call(inst.slave.reset) == OK
+    assert inst.start(terrain_file=str(path)) == OK
+    assert inst.step(0.0, 1.0) == OK
+    assert inst.get("yg") == pytest.approx(-0.1)
+
+
+def test_reset_restores_start_values(instance, terrain_csv):
+    inst = instance()
+    assert inst.start(k1=4400.0, start_mode=1, terrain_file=str(terrain_csv[0])) == OK
+    assert inst.step(0.0, 1.0) == OK
+    assert call(inst.slave.reset) == OK
+    assert call(inst.slave.setupExperiment) == OK
+    assert call(inst.slave.enterInitializationMode) == OK
+    assert inst.get("k1") == 6000.0 and inst.get("start_mode") == 0
+    assert inst.get("terrain_file") == b""
+    assert inst.get("int_a1_sq") == 0.0 and inst.get("n_steps") == 0
+
+
+def test_instances_are_independent(unzipped, terrain_csv):
+    path = str(terrain_csv[0])
+
+    def alone(k1):
+        inst = unzipped.instance()
+        inst.start(k1=k1, terrain_file=path)
+        for k in range(10):
+            inst.step(k * 0.1, 0.1)
+        result = inst.get("y1", "int_a1_sq")
+        inst.free()
+        return result
+
+    a, b = unzipped.instance("a"), unzipped.instance("b")
+    a.start(k1=5000.0, terrain_file=path)
+    b.start(k1=8000.0, start_mode=1)
+    for k in range(10):                                      # interleaved
+        assert a.step(k * 0.1, 0.1) == OK
+        assert b.step(k * 0.1, 0.1) == OK
+    interleaved = a.get("y1", "int_a1_sq")
+    a.free(), b.free()
+    assert interleaved == alone(5000.0)
+
+
+def test_fmu_state_get_set_and_serialize_restore_the_run_exactly(instance, terrain_csv):
+    inst = instance()
+    assert inst.start(terrain_file=str(terrain_csv[0])) == OK
+    assert inst.step(0.0, 2.0) == OK
+    state = inst.slave.getFMUState()
+    serialized = inst.slave.serializeFMUState(state)
+    assert inst.step(2.0, 3.0) == OK
+    first = inst.get("y1", "v2", "int_gap", "int_a1_sq", "n_steps")
+
+    inst.slave.setFMUState(state)
+    assert inst.step(2.0, 3.0) == OK
+    assert inst.get("y1", "v2", "int_gap", "int_a1_sq", "n_steps") == first
+
+    other = instance()
+    assert other.start(terrain_file=str(terrain_csv[0])) == OK
+    restored = other.slave.deserializeFMUState(serialized)
+    other.slave.setFMUState(restored)
+    assert other.step(2.0, 3.0) == OK
+    assert other.get("y1", "v2", "int_gap", "int_a1_sq", "n_steps") == first
+    inst.slave.freeFMUState(state)
+    other.slave.freeFMUState(restored)
+
+
+def test_corrupt_serialized_state_is_rejected(instance):
+    inst = instance()
+    assert inst.start() == OK
+    with pytest.raises(Exception):
+        inst.slave.deserializeFMUState(b"not a state at all")
+    assert "not a state serialized by this FMU build" in inst.log_text()
+
+
+def test_integrator_failure_is_a_discard_with_reason_and_time(instance, terrain_csv):
+    inst = instance()
+    assert inst.start(max_steps=10, terrain_file=str(terrain_csv[0])) == OK
+    assert inst.step(0.0, 10.0) == DISCARD
+    assert "max_steps" in inst.log_text() and "stopped at t = " in inst.log_text()
+    reached = inst.slave.getRealStatus(2)                    # fmi2LastSuccessfulTime
+    assert 0.0 < reached < 10.0
+    assert inst.get("n_steps") + inst.get("n_rejected") == 10
+    assert inst.step(reached, 1.0) == ERROR                  # a failed step cannot go on
+    assert call(inst.slave.reset) == OK
+    assert inst.start(terrain_file=str(terrain_csv[0])) == OK
+    assert inst.step(0.0, 1.0) == OK
+
+
+def test_pathological_design_fails_quickly_not_hangs(instance, terrain_csv):
+    """Almost no damping on a very stiff tire: the run must end with a reason, not hang."""
+    inst = instance()
+    assert inst.start(b_RH=1e-3, b_RL=1e-3, b_CL=1e-3, b_CH=1e-3, k2=5e9, k1=50.0,
+                      max_steps=200000, terrain_file=str(terrain_csv[0])) == OK
+    status = inst.step(0.0, 10.0)
+    assert status == DISCARD
+    assert "stopped at t = " in inst.log_text()
+
+
+def test_wrong_guid_is_refused(unzipped):
+    slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped.directory,
+                      modelIdentifier="QuarterBike", instanceName="wrong")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        slave.instantiate()
+    slave.freeLibrary()
+
+
+def test_missing_memory_callbacks_are_refused(unzipped):
+    slave = FMU2Slave(guid=unzipped.description.guid, unzipDirectory=unzipped.directory,
+                      modelIdentifier="QuarterBike", instanceName="nocallbacks")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        slave.instantiate(callbacks=fmi2CallbackFunctions())
+    slave.freeLibrary()
