@@ -9,7 +9,6 @@ import pytest
 
 from orchestrator.optimizers import (
     ALGORITHMS,
-    PAPER_STEP,
     BudgetedSearch,
     check_hyperparameters,
     default_hyperparameters,
