@@ -105,7 +105,7 @@ def test_registry_and_defaults():
     assert default_hyperparameters("ccd")["line_search_calls"] == 20
     assert default_hyperparameters("pso")["population"] == 20
     assert default_hyperparameters("firefly")["population"] == 12
-    assert PAPER_STEP == (2.0, 2.0, 0.5, 0.5, 0.5, 0.5, 1.0, 1.0)
+    assert PAPER_STEP.tolist() == [2.0, 2.0, 0.5, 0.5, 0.5, 0.5, 1.0, 1.0]
 
 
 def test_check_hyperparameters():
