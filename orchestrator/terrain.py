@@ -8,8 +8,10 @@ profile. The FMU receives the profile as a table `time,y_ground`, decimated to
 """
 from __future__ import annotations
 
+import hashlib
 import math
-from dataclasses import dataclass
+import os
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -77,3 +79,26 @@ def write_table(path: str | Path, time: np.ndarray, height: np.ndarray) -> Path:
     data = np.column_stack((time, height))
     np.savetxt(path, data, delimiter=",", header="time,y_ground", comments="", fmt="%.17g")
     return path
+
+
+def spec_key(spec: TerrainSpec) -> str:
+    """A short name that changes with every setting of the spec (a folder per spec)."""
+    text = repr(sorted(asdict(spec).items()))
+    return "terrain-" + hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def ensure_tables(seeds, spec: TerrainSpec, directory: str | Path) -> dict[int, Path]:
+    """The table file of every seed under directory, written once and then reused.
+
+    Files are written under a temporary name and renamed, so a reader in another
+    process never sees half a table."""
+    folder = Path(directory) / spec_key(spec)
+    paths = {}
+    for seed in seeds:
+        path = folder / f"seed_{seed:04d}.csv"
+        if not path.is_file():
+            partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+            write_table(partial, *table(seed, spec))
+            os.replace(partial, path)
+        paths[seed] = path
+    return paths

@@ -1,0 +1,102 @@
+"""Time to score one design point (20 seeds x 10 s), three ways, side by side:
+
+  1. a C-only loop of the same model and integrator code, without the FMI layer;
+  2. the orchestrator's fast FMU driver (one doStep per run, objectives from the accumulators);
+  3. fmpy's simulate_fmu driving the y_ground input from the table at 1 ms steps
+     (one seed, scaled to 20).
+
+    python bench/evaluate.py [--points 20] [--rounds 3]
+
+Rounds alternate the measurements so that machine noise hits all of them alike; the
+median of the rounds is reported. Everything runs on one core.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import build_fmu  # noqa: E402
+from orchestrator import design, terrain  # noqa: E402
+from orchestrator.evaluation import EvaluationSettings, Evaluator  # noqa: E402
+from orchestrator.fmu import locate_fmu  # noqa: E402
+
+
+def compile_c_loop(directory: Path) -> Path:
+    sources = [build_fmu.SOURCE_DIR / s for s in build_fmu.C_SOURCES if s != "fmi2_cosim.c"]
+    return build_fmu.compile_c(sources + [ROOT / "bench" / "c_loop.c"], directory / "c_loop",
+                               [build_fmu.SOURCE_DIR], shared=False)
+
+
+def time_c_loop(binary, settings, tables, points):
+    result = subprocess.run([str(binary), repr(settings.solver.rtol), str(points), repr(settings.duration),
+                             *map(str, tables)], capture_output=True, text=True, check=True)
+    seconds, gf, rc, steps = result.stdout.split()
+    return float(seconds), float(gf), float(rc), int(steps)
+
+
+def time_driver(evaluator, points):
+    started = time.perf_counter()
+    for _ in range(points):
+        point = evaluator.evaluate(design.DEFAULT)
+    return (time.perf_counter() - started) / points, point.ground_following, point.ride_comfort, \
+        sum(s.steps + s.rejected for s in point.seeds)
+
+
+def time_simulate_fmu(fmu, table_path, settings):
+    """fmpy's own master loop over one seed, the input from the table; scaled to 20 seeds."""
+    import numpy as np
+    from fmpy import simulate_fmu
+    data = np.genfromtxt(table_path, delimiter=",", names=True)
+    signals = np.array(list(zip(data["time"], data["y_ground"])),
+                       dtype=[("time", float), ("y_ground", float)])
+    started = time.perf_counter()
+    simulate_fmu(str(fmu), stop_time=settings.duration, output_interval=1e-3, input=signals,
+                 relative_tolerance=settings.solver.rtol, output=["int_gap", "int_a1_sq"])
+    return (time.perf_counter() - started) * len(settings.seeds)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=20, help="design points per measurement")
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+
+    settings = EvaluationSettings()
+    fmu = locate_fmu()
+    with tempfile.TemporaryDirectory() as scratch:
+        scratch = Path(scratch)
+        tables = terrain.ensure_tables(settings.seeds, settings.terrain, scratch / "terrain")
+        binary = compile_c_loop(scratch)
+        evaluator = Evaluator(settings, scratch / "terrain", fmu)
+        evaluator.evaluate(design.DEFAULT)                       # instances made, tables parsed
+        c_times, fmu_times, slow_times = [], [], []
+        for _ in range(args.rounds):
+            c_seconds, c_gf, c_rc, c_steps = time_c_loop(binary, settings, tables.values(), args.points)
+            f_seconds, f_gf, f_rc, f_steps = time_driver(evaluator, args.points)
+            c_times.append(c_seconds)
+            fmu_times.append(f_seconds)
+        slow_times.append(time_simulate_fmu(fmu, tables[1], settings))
+        evaluator.close()
+
+    c_time, fmu_time, slow_time = map(statistics.median, (c_times, fmu_times, slow_times))
+    print(f"one design point = {len(settings.seeds)} seeds x {settings.duration:g} s, rtol {settings.solver.rtol:g}")
+    print(f"  C-only loop            {1e3 * c_time:8.2f} ms   (steps+rejections {c_steps})")
+    print(f"  fast FMU driver        {1e3 * fmu_time:8.2f} ms   (steps+rejections {f_steps})")
+    print(f"  fmpy simulate_fmu      {1e3 * slow_time:8.1f} ms   (1 ms input steps, one seed x {len(settings.seeds)})")
+    print(f"ratio fast driver / C-only loop:   {fmu_time / c_time:.3f}  (target <= 1.3)")
+    print(f"ratio simulate_fmu / fast driver:  {slow_time / fmu_time:.1f}")
+    difference = max(abs(c_gf - f_gf) / f_gf, abs(c_rc - f_rc) / f_rc)
+    print(f"objectives: C loop GF {c_gf:.12g} RC {c_rc:.12g}; driver GF {f_gf:.12g} RC {f_rc:.12g} "
+          f"(relative difference {difference:.1e}: the same runs, means summed in another order)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,214 @@
+"""Scoring a design point (design brief section 3, items 3-5).
+
+A point is simulated on every terrain seed with common random numbers (the same seeds
+for every point), so its score is deterministic:
+
+    score = w_gf * mean(GF) + w_rc * mean(RC) + penalty
+
+(the mean over seeds of w_gf*GF + w_rc*RC, written per objective so that one
+evaluation serves every weighting). A point that violates a sign constraint is not
+simulated; a point whose run fails on any seed scores +inf, with the reason recorded.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import design, terrain
+from .fmu import FmuInstance, QuarterBikeFmu, RunOutcome
+
+START_MODES = {"equilibrium": 0, "unloaded": 1}
+
+
+@dataclass(frozen=True)
+class ModelConstants:
+    """The model's fixed parameters (SI), passed to the FMU under these names."""
+    m1: float = 50.0
+    m2: float = 5.0
+    g: float = 9.81
+    travel: float = 0.2
+    tire_thickness: float = 0.0635
+    spring_length: float = 0.5
+    ramp_rate: float = 10.0
+    contact_steepness: float = 100.0
+    damping_steepness: float = 100.0
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    rtol: float = 1e-4           # chosen by the tolerance study (docs/tolerance.md)
+    abs_tol: float = 1e-6
+    max_steps: int = 1_000_000   # per run: bounds a pathological point's cost
+    run_time_limit: float = 30.0  # s of wall time per run before the worker is stopped
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    seeds: tuple[int, ...] = tuple(range(1, 21))
+    duration: float = 10.0
+    start_mode: str = "equilibrium"
+    model: ModelConstants = ModelConstants()
+    solver: SolverSettings = SolverSettings()
+    terrain: terrain.TerrainSpec = terrain.TerrainSpec()
+    constraints: design.Constraints = design.Constraints()
+
+    def __post_init__(self):
+        if self.start_mode not in START_MODES:
+            raise ValueError(f"start_mode '{self.start_mode}' is not one of {', '.join(START_MODES)}")
+        if not self.seeds:
+            raise ValueError("at least one terrain seed is needed")
+        if self.terrain.duration < self.duration:
+            raise ValueError(f"the terrain covers {self.terrain.duration} s but runs last {self.duration} s")
+
+    def fingerprint(self) -> str:
+        """Changes with every setting that changes a score (the wall-time limit excepted)."""
+        settings = asdict(self)
+        settings["solver"].pop("run_time_limit")
+        return hashlib.sha256(repr(sorted(settings.items())).encode()).hexdigest()[:16]
+
+
+@dataclass
+class SeedResult:
+    seed: int
+    ground_following: float
+    ride_comfort: float
+    failed: bool
+    reason: str
+    steps: int
+    rejected: int
+    wall_time: float
+
+
+@dataclass
+class PointResult:
+    x: np.ndarray
+    ground_following: float        # mean over seeds; inf when failed or unphysical
+    ride_comfort: float
+    penalty: float
+    failed: bool
+    reason: str
+    seeds: list[SeedResult] = field(default_factory=list)
+    wall_time: float = 0.0
+
+    @property
+    def steps(self) -> int:
+        return sum(s.steps for s in self.seeds)
+
+    @property
+    def failed_seeds(self) -> list[int]:
+        return [s.seed for s in self.seeds if s.failed]
+
+    def score(self, weights: tuple[float, float]) -> float:
+        if self.failed:
+            return math.inf
+        w_gf, w_rc = weights
+        return w_gf * self.ground_following + w_rc * self.ride_comfort + self.penalty
+
+
+def failed_point(x, reason: str, wall_time: float = 0.0) -> PointResult:
+    return PointResult(design.as_vector(x), math.inf, math.inf, math.inf, True, reason, wall_time=wall_time)
+
+
+class Evaluator:
+    """Scores design points with one long-lived FMU instance per terrain seed."""
+
+    def __init__(self, settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None):
+        self.settings = settings
+        self.terrain_dir = Path(terrain_dir)
+        self.tables = terrain.ensure_tables(settings.seeds, settings.terrain, self.terrain_dir)
+        self.fmu = QuarterBikeFmu(fmu_path)
+        self._instances: dict[int, FmuInstance] = {}
+        s = settings
+        self._constants = {**asdict(s.model), "abs_tol": s.solver.abs_tol}
+        self._integers = {"start_mode": START_MODES[s.start_mode], "max_steps": s.solver.max_steps}
+
+    def instance(self, seed: int) -> FmuInstance:
+        if seed not in self._instances:
+            self._instances[seed] = self.fmu.instance(f"seed{seed}")
+        return self._instances[seed]
+
+    def run(self, x, seed: int, trace_interval: float | None = None) -> RunOutcome:
+        """One run of design x on the terrain of seed (also for seeds outside the settings)."""
+        if seed not in self.tables:
+            self.tables.update(terrain.ensure_tables([seed], self.settings.terrain, self.terrain_dir))
+        reals = {**self._constants, **design.to_fmu_parameters(x)}
+        return self.instance(seed).run(reals, self._integers, str(self.tables[seed]),
+                                       self.settings.duration, self.settings.solver.rtol, trace_interval)
+
+    def static_outputs(self, x) -> dict[str, float]:
+        """The FMU's outputs at static equilibrium for design x (whatever the start mode)."""
+        seed = self.settings.seeds[0]
+        reals = {**self._constants, **design.to_fmu_parameters(x)}
+        return self.instance(seed).initial_outputs(reals, {**self._integers, "start_mode": 0},
+                                                   str(self.tables[seed]), self.settings.solver.rtol)
+
+    def evaluate(self, x) -> PointResult:
+        """The point's objectives over every seed; stops at the first failed seed."""
+        x = design.as_vector(x)
+        started = time.perf_counter()
+        unphysical = design.unphysical_reason(x)
+        if unphysical:
+            return failed_point(x, f"unphysical: {unphysical}")
+        results = []
+        for seed in self.settings.seeds:
+            outcome = self.run(x, seed)
+            results.append(SeedResult(seed, outcome.ground_following, outcome.ride_comfort, outcome.failed,
+                                      outcome.reason, outcome.steps, outcome.rejected, outcome.wall_time))
+            if outcome.failed:
+                break
+        wall_time = time.perf_counter() - started
+        failure = next((r for r in results if r.failed), None)
+        if failure:
+            point = failed_point(x, f"seed {failure.seed}: {failure.reason}", wall_time)
+            point.seeds = results
+            return point
+        return PointResult(x, float(np.mean([r.ground_following for r in results])),
+                           float(np.mean([r.ride_comfort for r in results])),
+                           design.penalty(x, self.settings.model.m1, self.settings.constraints),
+                           False, "", results, wall_time)
+
+    def close(self):
+        for inst in self._instances.values():
+            inst.free()
+        self._instances.clear()
+
+
+# ---- Scoring in worker processes ----------------------------------------------------------
+
+_worker_evaluator: Evaluator | None = None
+
+
+def start_worker(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None) -> None:
+    """Pool initializer: each worker process loads the FMU and its instances once."""
+    global _worker_evaluator
+    _worker_evaluator = Evaluator(settings, terrain_dir, fmu_path)
+
+
+def evaluate_in_worker(x) -> PointResult:
+    return _worker_evaluator.evaluate(x)
+
+
+def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None, workers=None):
+    """A guarded pool of evaluators; a point may take run_time_limit per seed."""
+    from .workers import GuardedPool
+    terrain.ensure_tables(settings.seeds, settings.terrain, terrain_dir)  # once, before the workers
+    return GuardedPool(workers, start_worker, (settings, str(terrain_dir), fmu_path),
+                       task_timeout=settings.solver.run_time_limit * len(settings.seeds))
+
+
+def evaluate_points(pool, points) -> list[PointResult]:
+    """Score points on the pool; a lost worker makes that point a recorded failure."""
+    from .workers import WorkerLost
+    futures = [pool.submit(evaluate_in_worker, design.as_vector(x)) for x in points]
+    results = []
+    for x, future in zip(points, futures):
+        try:
+            results.append(future.result())
+        except WorkerLost as lost:
+            results.append(failed_point(x, str(lost)))
+    return results

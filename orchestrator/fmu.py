@@ -1,0 +1,212 @@
+"""The FMI layer of the orchestrator: load the QuarterBike FMU once per process with
+fmpy and run it fast.
+
+A run resets a long-lived instance, sets parameters, and takes a single doStep over the
+whole run when only the score is needed: the objectives come from the FMU's
+accumulators, so Python does a dozen FMI calls per run, not one per millisecond.
+Traces (every output at a chosen interval) take one doStep per sample and are only
+recorded when asked for.
+"""
+from __future__ import annotations
+
+import ctypes
+import functools
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime)
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_FMU = PROJECT_ROOT / "build" / "QuarterBike.fmu"
+
+# The outputs a trace records, in the FMU's order.
+TRACE_OUTPUTS = ("y1", "v1", "a1", "y2", "v2", "a2", "yg", "x1", "x2", "v_net", "b1",
+                 "k1_mod", "k2_mod", "gap", "int_gap", "int_a1_sq")
+
+
+class FmuNotFound(FileNotFoundError):
+    pass
+
+
+def locate_fmu(path: str | Path | None = None, build_if_missing: bool = True) -> Path:
+    """The FMU to use: the given path, or the project's build, built on first use."""
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise FmuNotFound(f"FMU '{path}' does not exist; build it with `python build_fmu.py "
+                              f"--out {path}` or leave the FMU setting out to use {DEFAULT_FMU}")
+        return path
+    if not DEFAULT_FMU.is_file():
+        if not build_if_missing or not (PROJECT_ROOT / "build_fmu.py").is_file():
+            raise FmuNotFound(f"no FMU at {DEFAULT_FMU}; build it with `python build_fmu.py`")
+        print(f"building {DEFAULT_FMU} (first use) ...", file=sys.stderr)
+        result = subprocess.run([sys.executable, str(PROJECT_ROOT / "build_fmu.py")],
+                                capture_output=True, text=True)
+        if result.returncode != 0:
+            raise FmuNotFound(f"building the FMU failed:\n{result.stderr}")
+    return DEFAULT_FMU
+
+
+@dataclass
+class RunOutcome:
+    """One simulation run: objectives from the accumulators, or the reason it failed."""
+    ground_following: float
+    ride_comfort: float
+    failed: bool
+    reason: str
+    steps: int
+    rejected: int
+    wall_time: float
+    time_reached: float
+    trace: pd.DataFrame | None = None
+
+
+class QuarterBikeFmu:
+    """The FMU extracted and described once per process; instances come from here."""
+
+    def __init__(self, path: str | Path | None = None):
+        self.path = locate_fmu(path)
+        self.description = read_model_description(str(self.path))
+        self._scratch = tempfile.TemporaryDirectory(prefix="quarterbike-")
+        self.directory = extract(str(self.path), self._scratch.name)
+        self.variables = {v.name: v for v in self.description.modelVariables}
+
+    @functools.lru_cache(maxsize=64)
+    def value_references(self, names: tuple[str, ...]) -> ctypes.Array:
+        """A ctypes array of the value references of names (cached: runs reuse it)."""
+        try:
+            return (ctypes.c_uint * len(names))(*(self.variables[n].valueReference for n in names))
+        except KeyError as error:
+            raise KeyError(f"the FMU has no variable {error}; its variables are "
+                           f"{', '.join(self.variables)}") from None
+
+    def instance(self, name: str = "run") -> "FmuInstance":
+        return FmuInstance(self, name)
+
+
+class FmuInstance:
+    """One FMI instance reused for many runs (reset between them), with its own log."""
+
+    def __init__(self, fmu: QuarterBikeFmu, name: str):
+        self.fmu = fmu
+        self.messages: list[str] = []
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.slave = FMU2Slave(guid=fmu.description.guid, unzipDirectory=fmu.directory,
+                               modelIdentifier=fmu.description.coSimulation.modelIdentifier,
+                               instanceName=name)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._fresh = True
+        self._objective_refs = fmu.value_references(("int_gap", "int_a1_sq"))
+        self._counter_refs = fmu.value_references(("n_steps", "n_rejected"))
+        self._trace_refs = fmu.value_references(TRACE_OUTPUTS)
+
+    def _log(self, environment, name, status, category, message):
+        self.messages.append(message.decode(errors="replace").replace("%%", "%"))
+
+    def run(self, reals: dict[str, float], integers: dict[str, int], terrain_file: str,
+            duration: float, rtol: float, trace_interval: float | None = None) -> RunOutcome:
+        """Simulate [0, duration]. Failures are outcomes with a reason, not exceptions."""
+        self.messages.clear()
+        started = time.perf_counter()
+        samples: list[np.ndarray] = []
+        try:
+            self._start(reals, integers, terrain_file, rtol)
+            if trace_interval is None:
+                self.slave.fmi2DoStep(self.slave.component, 0.0, duration, 1)
+            else:
+                self._record(duration, trace_interval, samples)
+            failure = None
+        except FMICallException as error:
+            failure = self.messages[-1] if self.messages else str(error)
+        steps, rejected = self._counters()
+        gf, rc = (math.inf, math.inf) if failure else self._objectives(duration)
+        if failure is None and not (math.isfinite(gf) and math.isfinite(rc)):
+            failure = "the run produced non-finite objectives"
+        trace = None
+        if trace_interval is not None:
+            trace = pd.DataFrame(np.array(samples).reshape(-1, 1 + len(TRACE_OUTPUTS)),
+                                 columns=("time", *TRACE_OUTPUTS))
+        return RunOutcome(gf, rc, failure is not None, failure or "", steps, rejected,
+                          time.perf_counter() - started, self._time_reached(duration, failure), trace)
+
+    def initial_outputs(self, reals: dict[str, float], integers: dict[str, int],
+                        terrain_file: str, rtol: float) -> dict[str, float]:
+        """Every trace output right after initialization (e.g. the static equilibrium)."""
+        self.messages.clear()
+        try:
+            self._start(reals, integers, terrain_file, rtol)
+            buffer = (ctypes.c_double * len(TRACE_OUTPUTS))()
+            self.slave.fmi2GetReal(self.slave.component, self._trace_refs, len(TRACE_OUTPUTS), buffer)
+        except FMICallException as error:
+            raise RuntimeError(self.messages[-1] if self.messages else str(error)) from None
+        return dict(zip(TRACE_OUTPUTS, buffer))
+
+    def _start(self, reals, integers, terrain_file, rtol):
+        s, c = self.slave, self.slave.component
+        if not self._fresh:
+            s.fmi2Reset(c)
+        self._fresh = False
+        names = list(reals)
+        s.fmi2SetReal(c, self.fmu.value_references(tuple(names)), len(names),
+                      (ctypes.c_double * len(names))(*reals.values()))
+        names = list(integers)
+        s.fmi2SetInteger(c, self.fmu.value_references(tuple(names)), len(names),
+                         (ctypes.c_int * len(names))(*integers.values()))
+        s.fmi2SetString(c, self.fmu.value_references(("terrain_file",)), 1,
+                        (ctypes.c_char_p * 1)(terrain_file.encode()))
+        s.fmi2SetupExperiment(c, 1, rtol, 0.0, 0, 0.0)
+        s.fmi2EnterInitializationMode(c)
+        s.fmi2ExitInitializationMode(c)
+
+    def _record(self, duration: float, interval: float, samples: list[np.ndarray]) -> None:
+        """Append (time, outputs...) every interval; on a failure the samples so far remain."""
+        s, c = self.slave, self.slave.component
+        n = max(1, round(duration / interval))
+        times = np.linspace(0.0, duration, n + 1)
+        buffer = (ctypes.c_double * len(TRACE_OUTPUTS))()
+        refs = self._trace_refs
+        for k in range(n + 1):
+            if k:
+                s.fmi2DoStep(c, times[k - 1], times[k] - times[k - 1], 1)
+            s.fmi2GetReal(c, refs, len(refs), buffer)
+            samples.append(np.concatenate(([times[k]], buffer)))
+
+    def _objectives(self, duration: float) -> tuple[float, float]:
+        values = (ctypes.c_double * 2)()
+        self.slave.fmi2GetReal(self.slave.component, self._objective_refs, 2, values)
+        int_gap, int_a1_sq = values
+        return int_gap / duration, math.sqrt(int_a1_sq / duration) if int_a1_sq >= 0 else math.nan
+
+    def _counters(self) -> tuple[int, int]:
+        values = (ctypes.c_int * 2)()
+        try:
+            self.slave.fmi2GetInteger(self.slave.component, self._counter_refs, 2, values)
+        except FMICallException:
+            return 0, 0
+        return values[0], values[1]
+
+    def _time_reached(self, duration: float, failure: str | None) -> float:
+        if failure is None:
+            return duration
+        value = ctypes.c_double(0.0)
+        try:
+            self.slave.fmi2GetRealStatus(self.slave.component, fmi2LastSuccessfulTime, ctypes.byref(value))
+        except FMICallException:
+            return 0.0
+        return value.value
+
+    def free(self):
+        self.slave.freeInstance()

@@ -1,0 +1,98 @@
+"""`simulate`: one design point over chosen seeds, with its traces, figures and a
+rider's summary. The point is scored in a guarded worker process, like a study's."""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from . import design, evaluation, rider
+from .evaluation import EvaluationSettings, PointResult
+
+WEIGHTINGS = ((1.0, 0.0), (0.5, 0.5), (0.0, 1.0))
+
+
+@dataclass
+class SimulationReport:
+    point: PointResult
+    static: dict[str, float]          # outputs at static equilibrium
+    traces: dict[int, pd.DataFrame]   # seed -> trace
+    summary: dict[str, float]         # the rider's numbers
+
+
+def simulate_in_worker(x, trace_seeds, trace_interval) -> SimulationReport:
+    """Runs inside a pool worker (its evaluator is loaded): score, then trace."""
+    evaluator = evaluation._worker_evaluator
+    point = evaluator.evaluate(x)
+    if design.unphysical_reason(x):
+        return SimulationReport(point, {}, {}, {})
+    static = evaluator.static_outputs(x)
+    traces = {seed: evaluator.run(x, seed, trace_interval).trace for seed in trace_seeds}
+    summary = {**rider.static_summary(x, static, evaluator.settings.model.m1),
+               **rider.dynamic_summary(list(traces.values()))}
+    return SimulationReport(point, static, traces, summary)
+
+
+def run(x, settings: EvaluationSettings, out_dir: str | Path, trace_seeds, trace_interval: float,
+        fmu_path=None) -> SimulationReport:
+    """Score x on settings.seeds, trace trace_seeds, and write everything to out_dir."""
+    from .workers import WorkerLost
+    out_dir = Path(out_dir)
+    with evaluation.make_pool(settings, out_dir / "terrain", fmu_path, workers=1) as pool:
+        try:
+            report = pool.submit(simulate_in_worker, x, list(trace_seeds), trace_interval).result()
+        except WorkerLost as lost:
+            report = SimulationReport(evaluation.failed_point(x, str(lost)), {}, {}, {})
+    write(report, settings, out_dir)
+    return report
+
+
+def seed_table(point: PointResult) -> pd.DataFrame:
+    return pd.DataFrame([dataclasses.asdict(s) for s in point.seeds],
+                        columns=[f.name for f in dataclasses.fields(evaluation.SeedResult)])
+
+
+def summary_rows(report: SimulationReport) -> list[tuple[str, object]]:
+    point = report.point
+    rows = [(name, value) for name, value in zip(design.NAMES, point.x)]
+    rows += [("ground_following", point.ground_following), ("ride_comfort", point.ride_comfort),
+             ("penalty", point.penalty), ("failed", point.failed), ("reason", point.reason)]
+    rows += [(f"score_{w_gf:g}_{w_rc:g}", point.score((w_gf, w_rc))) for w_gf, w_rc in WEIGHTINGS]
+    return rows + list(report.summary.items())
+
+
+def write(report: SimulationReport, settings: EvaluationSettings, out_dir: Path) -> None:
+    from . import plots
+    out_dir.mkdir(parents=True, exist_ok=True)
+    seed_table(report.point).to_csv(out_dir / "scores.csv", index=False)
+    pd.DataFrame(summary_rows(report), columns=["quantity", "value"]).to_csv(out_dir / "summary.csv",
+                                                                            index=False)
+    params = {**dataclasses.asdict(settings.model), **design.to_fmu_parameters(report.point.x)}
+    for seed, trace in report.traces.items():
+        (out_dir / "traces").mkdir(exist_ok=True)
+        trace.to_csv(out_dir / "traces" / f"seed_{seed:04d}.csv", index=False)
+        plots.plot_run(trace, params, out_dir / "figures", f"seed_{seed:04d}")
+
+
+def format_report(report: SimulationReport, out_dir: Path) -> str:
+    point = report.point
+    lines = [f"design: {design.describe(point.x)}"]
+    if point.seeds:
+        table = seed_table(point)[["seed", "ground_following", "ride_comfort", "steps", "wall_time",
+                                   "failed"]]
+        lines.append(table.to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+    if point.failed:
+        lines.append(f"FAILED: {point.reason}  (score +inf)")
+    else:
+        lines.append(f"mean over {len(point.seeds)} seeds: ground following {point.ground_following:.5g}, "
+                     f"ride comfort {point.ride_comfort:.5g} m/s^2, penalty {point.penalty:.5g}")
+    lines.append("scores: " + ", ".join(f"[{w_gf:g}, {w_rc:g}] {point.score((w_gf, w_rc)):.5g}"
+                                        for w_gf, w_rc in WEIGHTINGS))
+    if report.summary:
+        traced = ", ".join(map(str, report.traces)) or "none"
+        lines.append(f"on the bike (dynamic values over traced seeds: {traced}):")
+        lines.append(rider.format_summary(report.summary))
+    lines.append(f"written to {out_dir}/ (scores.csv, summary.csv, traces/, figures/)")
+    return "\n".join(lines)
