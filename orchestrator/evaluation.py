@@ -41,7 +41,7 @@ class ModelConstants:
 
 @dataclass(frozen=True)
 class SolverSettings:
-    rtol: float = 1e-4           # chosen by the tolerance study (docs/tolerance.md)
+    rtol: float = 1e-5           # chosen by the convergence study, docs/tolerance.md
     abs_tol: float = 1e-6
     max_steps: int = 1_000_000   # per run: bounds a pathological point's cost
     run_time_limit: float = 30.0  # s of wall time per run before the worker is stopped

@@ -36,7 +36,7 @@ def test_model_description_comes_from_the_variable_list(fmu_path):
     assert by_name["y_ground"].causality == "input"
     assert description.coSimulation.canInterpolateInputs
     assert description.coSimulation.canGetAndSetFMUstate
-    assert float(description.defaultExperiment.tolerance) == 1e-4
+    assert float(description.defaultExperiment.tolerance) == 1e-5
     assert {u.name for u in description.unitDefinitions} >= {"m", "N/m", "N.s/m", "m2/s3"}
 
 

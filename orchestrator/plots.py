@@ -1,0 +1,562 @@
+"""Figures of a simulation run (the paper's Figs. 2-4) and of an optimizer study.
+
+Run figures take a *trace*: a DataFrame with the FMU's outputs sampled over one run
+(columns ``time, y1, v1, a1, y2, v2, a2, yg, x1, x2, v_net, b1, k1_mod, k2_mod, gap, ...``,
+SI units). Design parameters are a dict of SI values with keys ``k1, k2, b_RH, b_RL, b_CL,
+b_CH, v_cross_R, v_cross_C`` and optionally ``damping_steepness``.
+
+- :func:`plot_positions`  ground, wheel and frame position (Fig. 2), with heights above ground
+- :func:`plot_travel`     normalized suspension travel and tire height with the spring
+  multipliers (Fig. 3)
+- :func:`plot_damping`    net suspension rate with the damping curve (Fig. 4)
+- :func:`plot_run`        the three above for one run
+- :func:`plot_convergence`  best-so-far score against objective calls, per optimizer
+- :func:`plot_final_scores` final best score per optimizer and weighting
+
+Shading in the run figures marks the intervals where the tire is off the ground (x2 > 1).
+
+Figures are built as :class:`matplotlib.figure.Figure` objects on an Agg canvas, never
+through pyplot: nothing is registered with a GUI, the user's backend is left alone, and a
+figure is freed as soon as it has been written.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, Rectangle
+from matplotlib.ticker import FuncFormatter
+
+__all__ = [
+    "DEFAULT_DAMPING_STEEPNESS",
+    "DPI",
+    "damping_curve",
+    "plot_convergence",
+    "plot_damping",
+    "plot_final_scores",
+    "plot_positions",
+    "plot_run",
+    "plot_travel",
+]
+
+DPI = 120
+DEFAULT_DAMPING_STEEPNESS = 100.0   # s/m, the "q" of the damping curve
+_MULTIPLIER_FLOOR = 1e-3            # lower end of the spring multiplier axis
+_CROSSOVER_REACH = 1.5              # crossovers farther out than this x the data go off scale
+
+# One colour per physical quantity, the same in every figure.
+_GROUND = "#8c6d46"
+_WHEEL = "#d62728"
+_FRAME = "#1f77b4"
+_X1 = "#1f77b4"
+_X2 = "#ff7f0e"
+_X1_LIGHT = "#9ecae1"
+_X2_LIGHT = "#fdc38d"
+_AIR = "#c7c7c7"
+_AIR_ALPHA = 0.25
+_REGIME_COLOURS = {            # background bands of the damping regimes
+    "CH": "#fdd0a2",
+    "CL": "#fee6ce",
+    "RL": "#deebf7",
+    "RH": "#c6dbef",
+}
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        fig.savefig(path, dpi=DPI, format="png")
+    finally:
+        fig.clear()
+    return path
+
+
+def _require(trace: pd.DataFrame, columns: Sequence[str]) -> None:
+    missing = [c for c in columns if c not in trace.columns]
+    if missing:
+        raise KeyError(f"trace lacks column(s) {missing}; it has {list(trace.columns)}")
+
+
+def _column(trace: pd.DataFrame, name: str) -> np.ndarray:
+    return trace[name].to_numpy(dtype=float)
+
+
+def _airborne(trace: pd.DataFrame) -> np.ndarray:
+    """True where the tire is off the ground (normalized tire height above 1)."""
+    return _column(trace, "x2") > 1.0
+
+
+def _shade_airborne(ax, time: np.ndarray, airborne: np.ndarray) -> bool:
+    """Shade the airborne intervals over the full height of ``ax``; True if any."""
+    if not airborne.any():
+        return False
+    ax.fill_between(time, 0.0, 1.0, where=airborne, transform=ax.get_xaxis_transform(),
+                    color=_AIR, alpha=_AIR_ALPHA, linewidth=0.0, step="mid", zorder=0)
+    return True
+
+
+def _airborne_patch() -> Patch:
+    return Patch(facecolor=_AIR, alpha=_AIR_ALPHA + 0.2, linewidth=0.0, label="tire airborne")
+
+
+def _tire_thickness(trace: pd.DataFrame) -> float | None:
+    """The unloaded tire height implied by the trace: x2 = (y2 - yg) / T."""
+    x2 = _column(trace, "x2")
+    height = _column(trace, "y2") - _column(trace, "yg")
+    usable = np.isfinite(x2) & np.isfinite(height) & (np.abs(x2) > 0.05)
+    if not usable.any():
+        return None
+    value = float(np.median(height[usable] / x2[usable]))
+    return value if value > 0 else None
+
+
+def _finish_time_axis(ax, time: np.ndarray) -> None:
+    ax.set_xlabel("Time [s]")
+    if time.size and np.isfinite(time).all():
+        ax.set_xlim(time[0], time[-1])
+
+
+def _title(fig: Figure, title: str | None, default: str) -> None:
+    fig.suptitle(default if title is None else title)
+
+
+# --------------------------------------------------------------------------- Fig. 2
+
+def plot_positions(trace: pd.DataFrame, path: str | Path, title: str | None = None) -> Path:
+    """Ground, wheel and frame position against time (the paper's Fig. 2).
+
+    Three panels on a common time axis: (a) the positions as simulated, yg, y2 and y1,
+    which show the terrain trend; (b) the frame and (c) the wheel height above the local
+    ground, y1 - yg and y2 - yg, which show the motion at a readable scale. Panel (c)
+    marks the unloaded tire height: above that line the tire is off the ground.
+    """
+    _require(trace, ["time", "y1", "y2", "yg", "x2"])
+    t = _column(trace, "time")
+    y1, y2, yg = _column(trace, "y1"), _column(trace, "y2"), _column(trace, "yg")
+    airborne = _airborne(trace)
+    thickness = _tire_thickness(trace)
+
+    fig = _figure(8.0, 7.0)
+    ax_abs, ax_frame, ax_wheel = fig.subplots(3, 1, sharex=True,
+                                              gridspec_kw={"height_ratios": [1.3, 1.0, 1.0]})
+
+    ax_abs.plot(t, yg, color=_GROUND, lw=1.4, label="ground $y_g$")
+    ax_abs.plot(t, y2, color=_WHEEL, lw=1.0, label="wheel $y_2$")
+    ax_abs.plot(t, y1, color=_FRAME, lw=1.0, label="frame $y_1$")
+    low = np.nanmin(yg) if yg.size else 0.0
+    ax_abs.fill_between(t, yg, low - 0.05 * (np.nanmax(y1) - low + 1e-9), color=_GROUND,
+                        alpha=0.15, linewidth=0.0)
+    ax_abs.set_ylabel("Position [m]")
+    ax_abs.set_title("(a) positions", loc="left", fontsize="medium")
+    ax_abs.legend(loc="upper right", ncols=3, fontsize="small")
+    ax_abs.text(0.01, 0.04, "at this scale the wheel hides the ground: (b) and (c) show the\n"
+                "heights above the local ground", transform=ax_abs.transAxes, fontsize="x-small",
+                color="0.3", va="bottom")
+
+    frame_height = y1 - yg
+    ax_frame.plot(t, frame_height, color=_FRAME, lw=1.0)
+    ax_frame.set_ylabel("Frame $y_1 - y_g$ [m]")
+    ax_frame.set_title("(b) frame height above ground", loc="left", fontsize="medium")
+
+    wheel_height = y2 - yg
+    ax_wheel.plot(t, wheel_height, color=_WHEEL, lw=1.0, label="wheel $y_2 - y_g$")
+    ax_wheel.axhline(0.0, color=_GROUND, lw=1.2, label="ground")
+    if thickness is not None:
+        ax_wheel.axhline(thickness, color="0.3", lw=0.9, ls="--",
+                         label=f"unloaded tire height ({thickness * 1000:.1f} mm)")
+    ax_wheel.set_ylabel("Wheel $y_2 - y_g$ [m]")
+    ax_wheel.set_title("(c) wheel height above ground", loc="left", fontsize="medium")
+
+    shaded = False
+    for ax in (ax_abs, ax_frame, ax_wheel):
+        shaded = _shade_airborne(ax, t, airborne)
+        ax.grid(True, alpha=0.3)
+    handles, _ = ax_wheel.get_legend_handles_labels()
+    if shaded:
+        handles.append(_airborne_patch())
+    ax_wheel.legend(handles=handles, loc="upper right", fontsize="small", ncols=len(handles))
+    finite = wheel_height[np.isfinite(wheel_height)]
+    top = max(float(finite.max()) if finite.size else 0.0, thickness or 0.0)
+    bottom = min(float(finite.min()) if finite.size else 0.0, 0.0)
+    ax_wheel.set_ylim(bottom - 0.05 * (top - bottom), top + 0.45 * (top - bottom))
+    _finish_time_axis(ax_wheel, t)
+
+    _title(fig, title, "Ground, wheel and frame position")
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- Fig. 3
+
+def plot_travel(trace: pd.DataFrame, k1: float, k2: float, path: str | Path,
+                title: str | None = None) -> Path:
+    """Normalized suspension travel x1 and tire height x2 with the spring multipliers
+    k1_mod/k1 and k2_mod/k2 on a logarithmic secondary axis (the paper's Fig. 3).
+
+    ``k1``, ``k2`` are the nominal spring rates [N/m] of the run. The usable stroke
+    -1 <= x1 <= 0 and the unloaded tire contact x2 = 1 are marked.
+    """
+    _require(trace, ["time", "x1", "x2", "k1_mod", "k2_mod"])
+    if not (k1 > 0 and k2 > 0):
+        raise ValueError(f"spring rates must be positive, got k1={k1}, k2={k2}")
+    t = _column(trace, "time")
+    x1, x2 = _column(trace, "x1"), _column(trace, "x2")
+    m1 = _column(trace, "k1_mod") / k1
+    m2 = _column(trace, "k2_mod") / k2
+    airborne = _airborne(trace)
+
+    fig = _figure(9.0, 4.8)
+    ax = fig.subplots()
+    ax_mult = ax.twinx()
+    # The travel curves are the subject: draw them above the multiplier axis.
+    ax.set_zorder(ax_mult.get_zorder() + 1)
+    ax.patch.set_visible(False)
+
+    shaded = _shade_airborne(ax_mult, t, airborne)
+    ax_mult.plot(t, m1, color=_X1_LIGHT, lw=0.9)
+    ax_mult.plot(t, m2, color=_X2_LIGHT, lw=0.9)
+    ax_mult.set_yscale("log")
+    ax_mult.set_ylabel("Spring multiplier $k_{mod}/k$ [-] (log scale)")
+    positive = np.concatenate((m1[m1 > 0], m2[m2 > 0]))
+    clipped = False
+    if positive.size:
+        lo, hi = float(positive.min()), float(positive.max())
+        # While airborne k2_mod/k2 collapses to ~exp(-10 x2); those decades carry no
+        # information beyond "no tire force", so the axis stops at MULTIPLIER_FLOOR.
+        clipped = lo < _MULTIPLIER_FLOOR
+        ax_mult.set_ylim(max(min(lo, 0.5) / 2.0, _MULTIPLIER_FLOOR), max(hi, 2.0) * 2.0)
+
+    ax.plot(t, x1, color=_X1, lw=1.4)
+    ax.plot(t, x2, color=_X2, lw=1.4)
+    ax.axhline(0.0, color=_X1, lw=1.0, ls="--")
+    ax.axhline(-1.0, color=_X1, lw=1.0, ls="--")
+    ax.axhline(1.0, color=_X2, lw=1.0, ls="--")
+    data = np.concatenate((x1[np.isfinite(x1)], x2[np.isfinite(x2)], [-1.0, 1.0]))
+    span = data.max() - data.min()
+    ax.set_ylim(data.min() - 0.08 * span, data.max() + 0.08 * span)
+    ax.set_ylabel("Normalized displacement [-]")
+    ax.grid(True, alpha=0.3)
+    _finish_time_axis(ax, t)
+
+    k2_label = "$k_{2,mod}/k_2$ (right)"
+    if clipped:
+        k2_label += ", ~0 in the air"
+    handles = [
+        # The legend fills column by column: one column per kind of line.
+        Line2D([], [], color=_X1, lw=1.4, label="suspension travel $x_1$"),
+        Line2D([], [], color=_X2, lw=1.4, label="tire height $x_2$"),
+        Line2D([], [], color=_X1, lw=1.0, ls="--", label="stroke limits $x_1 = 0, -1$"),
+        Line2D([], [], color=_X2, lw=1.0, ls="--", label="unloaded contact $x_2 = 1$"),
+        Line2D([], [], color=_X1_LIGHT, lw=0.9, label="$k_{1,mod}/k_1$ (right)"),
+        Line2D([], [], color=_X2_LIGHT, lw=0.9, label=k2_label),
+    ]
+    if shaded:
+        handles.append(_airborne_patch())
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+              ncols=4, fontsize="small", frameon=False)
+
+    _title(fig, title, "Normalized suspension travel and tire displacement")
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- Fig. 4
+
+def damping_curve(params: Mapping[str, float], vn):
+    """Damping coefficient b1 [N.s/m] at net suspension rate ``vn`` [m/s].
+
+    The paper's Eq. 3a with its bracket typo resolved: three smoothed steps, one at each
+    crossover rate, so that b1 tends to b_CH for vn < v_cross_C, b_CL for
+    v_cross_C < vn < 0, b_RL for 0 < vn < v_cross_R and b_RH for vn > v_cross_R.
+    ``params`` may give ``damping_steepness`` [s/m] (default 100).
+    """
+    q = float(params.get("damping_steepness", DEFAULT_DAMPING_STEEPNESS))
+    b_rh, b_rl = float(params["b_RH"]), float(params["b_RL"])
+    b_cl, b_ch = float(params["b_CL"]), float(params["b_CH"])
+    vc_r, vc_c = float(params["v_cross_R"]), float(params["v_cross_C"])
+    v = np.asarray(vn, dtype=float)
+
+    def step(centre):                      # 0 well below centre, 1 well above
+        return 0.5 * (np.tanh(q * (v - centre)) + 1.0)
+
+    b = b_ch + (b_cl - b_ch) * step(vc_c) + (b_rl - b_cl) * step(0.0) + (b_rh - b_rl) * step(vc_r)
+    return float(b) if b.ndim == 0 else b
+
+
+def _rate_range(v_net: np.ndarray, crossovers: Sequence[float]) -> tuple[float, float, list[float]]:
+    """Rate axis limits: the observed range, widened to show the crossovers within
+    _CROSSOVER_REACH times the largest observed rate, plus a margin.
+    Returns (low, high, crossovers left off the axis)."""
+    finite = v_net[np.isfinite(v_net)]
+    lo = float(finite.min()) if finite.size else 0.0
+    hi = float(finite.max()) if finite.size else 0.0
+    reach = max(abs(lo), abs(hi))
+    off_scale = []
+    for vc in crossovers:
+        if not math.isfinite(vc):
+            continue
+        if reach == 0.0 or abs(vc) <= _CROSSOVER_REACH * reach:
+            lo, hi = min(lo, vc), max(hi, vc)
+        else:
+            off_scale.append(vc)
+    span = hi - lo
+    if span <= 0.0:
+        span = max(abs(hi), 1.0)
+    margin = 0.12 * span
+    return lo - margin, hi + margin, off_scale
+
+
+def plot_damping(trace: pd.DataFrame, params: Mapping[str, float], path: str | Path,
+                 title: str | None = None) -> Path:
+    """Net suspension rate against time beside the damping curve (the paper's Fig. 4).
+
+    The two panels share the rate axis: the left shows v_net(t), the right the damping
+    coefficient b1(vn) from :func:`damping_curve` over the observed rates and somewhat
+    beyond, with the run's (v_net, b1) samples on it. Background bands mark the four
+    damping regimes and dashed lines the crossover rates v_cross_R and v_cross_C.
+    """
+    _require(trace, ["time", "v_net", "b1"])
+    t = _column(trace, "time")
+    vn = _column(trace, "v_net")
+    b1 = _column(trace, "b1")
+    vc_r, vc_c = float(params["v_cross_R"]), float(params["v_cross_C"])
+    lo, hi, off_scale = _rate_range(vn, (vc_r, vc_c))
+
+    fig = _figure(10.5, 4.8)
+    ax_t, ax_b = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [2.3, 1.0]})
+
+    # Regime bands, identical in both panels.
+    bands = [("CH", -np.inf, vc_c), ("CL", vc_c, 0.0), ("RL", 0.0, vc_r), ("RH", vc_r, np.inf)]
+    names = {"CH": "compression, high speed", "CL": "compression, low speed",
+             "RL": "rebound, low speed", "RH": "rebound, high speed"}
+    for ax in (ax_t, ax_b):
+        for key, start, stop in bands:
+            start, stop = max(start, lo), min(stop, hi)
+            if stop > start:
+                ax.axhspan(start, stop, color=_REGIME_COLOURS[key], alpha=0.6, lw=0, zorder=0)
+        ax.axhline(0.0, color="0.35", lw=0.8, zorder=1)
+        for vc in (vc_r, vc_c):
+            if lo <= vc <= hi:
+                ax.axhline(vc, color="0.25", lw=0.9, ls="--", zorder=1)
+        ax.grid(True, alpha=0.3)
+
+    ax_t.plot(t, vn, color="#08519c", lw=0.9, zorder=2)
+    ax_t.set_ylim(lo, hi)
+    ax_t.set_ylabel("Net suspension rate $v_{net} = v_1 - v_2$ [m/s]")
+    ax_t.set_title("(a) net suspension rate (> 0 rebound, < 0 compression)", loc="left",
+                   fontsize="medium")
+    _finish_time_axis(ax_t, t)
+    crossings = ((vc_r, r"$v_{cross,R}$", "RH"), (vc_c, r"$v_{cross,C}$", "CH"))
+    for vc, name, beyond in crossings:
+        label = f"{name} = {vc:.3g} m/s"
+        if lo <= vc <= hi:
+            ax_t.annotate(label, xy=(0.995, vc), xycoords=("axes fraction", "data"),
+                          ha="right", va="bottom", fontsize="x-small", color="0.2")
+        elif vc in off_scale:
+            above = vc > 0
+            b_beyond = float(params["b_" + beyond]) / 1000.0
+            ax_t.annotate(f"{label} off scale {'above' if above else 'below'}; "
+                          f"beyond it $b_{{{beyond}}}$ = {b_beyond:.3g} kN·s/m",
+                          xy=(0.995, 0.98 if above else 0.02), xycoords="axes fraction",
+                          ha="right", va="top" if above else "bottom", fontsize="x-small",
+                          color="0.2", bbox=dict(facecolor="white", edgecolor="none",
+                                                 alpha=0.8, pad=1))
+
+    grid = np.linspace(lo, hi, 1201)
+    curve = damping_curve(params, grid) / 1000.0
+    ax_b.scatter(b1 / 1000.0, vn, s=16, color="#08519c", alpha=0.2, lw=0, zorder=3,
+                 label="run samples $(v_{net}, b_1)$")
+    ax_b.plot(curve, grid, color="black", lw=1.1, zorder=4, label="$b_1(v_{net})$, Eq. 3a")
+    ax_b.set_xlabel("Damping coefficient $b_1$ [kN·s/m]")
+    ax_b.set_title("(b) damping curve", loc="left", fontsize="medium")
+    values = np.concatenate((curve, b1[np.isfinite(b1)] / 1000.0))
+    b_lo, b_hi = float(values.min()), float(values.max())
+    pad = 0.12 * (b_hi - b_lo) if b_hi > b_lo else max(0.1 * abs(b_hi), 0.05)
+    ax_b.set_xlim(max(0.0, b_lo - pad) if b_lo >= 0 else b_lo - pad, b_hi + 2.2 * pad)
+    ax_b.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:.3g}"))
+    x_lo, x_hi = ax_b.get_xlim()
+    for key, start, stop in bands:
+        start, stop = max(start, lo), min(stop, hi)
+        if stop - start > 0.06 * (hi - lo):
+            b_key = float(params["b_" + key]) / 1000.0
+            # Write on the side of the panel away from this regime's branch of the curve.
+            right = b_key < 0.5 * (x_lo + x_hi)
+            ax_b.text(0.98 if right else 0.02, 0.5 * (start + stop),
+                      f"{names[key]}\n$b_{{{key}}}$ = {b_key:.3g} kN·s/m",
+                      transform=ax_b.get_yaxis_transform(), ha="right" if right else "left",
+                      va="center", fontsize="x-small", color="0.25", zorder=5)
+    ax_b.legend(loc="best", fontsize="x-small", markerscale=1.5)
+
+    _title(fig, title, "Net suspension motion rate and damping coefficient")
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- one run
+
+def plot_run(trace: pd.DataFrame, params: Mapping[str, float], directory: str | Path,
+             stem: str, title: str | None = None) -> list[Path]:
+    """Write the three run figures as ``{stem}_positions.png``, ``{stem}_travel.png`` and
+    ``{stem}_damping.png`` in ``directory`` (created if missing). ``title``, if given,
+    prefixes each figure's own title."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+
+    def titled(default: str) -> str | None:
+        return None if title is None else f"{title}: {default}"
+
+    return [
+        plot_positions(trace, directory / f"{stem}_positions.png",
+                       titled("ground, wheel and frame position")),
+        plot_travel(trace, float(params["k1"]), float(params["k2"]),
+                    directory / f"{stem}_travel.png", titled("suspension travel and tire displacement")),
+        plot_damping(trace, params, directory / f"{stem}_damping.png",
+                     titled("net suspension rate and damping")),
+    ]
+
+
+# --------------------------------------------------------------------------- study
+
+def _optimizer_colours(names: Sequence[str]) -> dict[str, str]:
+    palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+               "#7f7f7f", "#bcbd22", "#17becf"]
+    return {name: palette[i % len(palette)] for i, name in enumerate(names)}
+
+
+def _spans_decades(values: np.ndarray, decades: float) -> bool:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0 or (finite <= 0).any():
+        return False
+    return math.log10(finite.max() / finite.min()) > decades
+
+
+def plot_convergence(histories: Mapping[str, tuple[Sequence[int], Sequence[float]]],
+                     path: str | Path, title: str | None = None) -> Path:
+    """Best-so-far score against objective calls, one step line per optimizer.
+
+    ``histories`` maps an optimizer name to ``(calls, best_so_far)``. Infinite scores (no
+    stable design found yet) are not drawn; a dot marks each optimizer's first finite
+    score and the legend gives its final one. The score axis is logarithmic when the
+    finite scores are all positive and span more than a decade.
+    """
+    names = list(histories)
+    colours = _optimizer_colours(names)
+    fig = _figure(8.0, 4.5)
+    ax = fig.subplots()
+
+    every = []
+    handles = []
+    for name in names:
+        calls, best = histories[name]
+        calls = np.asarray(calls, dtype=float)
+        best = np.asarray(best, dtype=float)
+        if calls.shape != best.shape:
+            raise ValueError(f"{name}: calls and best_so_far differ in length "
+                             f"({calls.size} vs {best.size})")
+        shown = np.where(np.isfinite(best), best, np.nan)
+        finite = np.isfinite(shown)
+        every.append(best[np.isfinite(best)])
+        if finite.any():
+            line, = ax.plot(calls, shown, drawstyle="steps-post", color=colours[name], lw=1.5)
+            first = np.flatnonzero(finite)[0]
+            ax.plot(calls[first], shown[first], "o", ms=3.5, color=colours[name])
+            last = np.flatnonzero(finite)[-1]
+            label = f"{name} (best {shown[last]:.4g})"
+            handles.append(Line2D([], [], color=line.get_color(), lw=1.5, label=label))
+        else:
+            handles.append(Line2D([], [], color=colours[name], lw=1.5, ls=":",
+                                  label=f"{name} (no stable design)"))
+
+    values = np.concatenate(every) if every else np.array([])
+    if _spans_decades(values, 1.0):
+        ax.set_yscale("log")
+    ax.set_xlabel("Objective calls")
+    ax.set_ylabel("Best score so far [-]")
+    ax.grid(True, which="major", alpha=0.35)
+    ax.grid(True, which="minor", alpha=0.12)
+    if handles:
+        ax.legend(handles=handles, loc="upper right", fontsize="small")
+    if not values.size:
+        ax.text(0.5, 0.5, "no finite score", transform=ax.transAxes, ha="center", va="center",
+                color="0.4")
+    _title(fig, title, "Convergence: best score against objective calls")
+    return _save(fig, path)
+
+
+def plot_final_scores(table: pd.DataFrame, path: str | Path, title: str | None = None) -> Path:
+    """Final best score per optimizer, one panel per weighting (their scales differ).
+
+    ``table`` is indexed by optimizer with one column per weighting label. An infinite
+    score is drawn as a hatched full-height bar labelled "unstable", a missing one (NaN)
+    is labelled "n/a", and the best optimizer of each weighting is outlined. A panel's
+    score axis is logarithmic when its finite scores span more than two decades.
+    """
+    names = [str(n) for n in table.index]
+    weightings = list(table.columns)
+    colours = _optimizer_colours(names)
+    panels = max(1, len(weightings))
+    fig = _figure(max(4.5, 3.6 * panels), 4.6)
+    axes = np.atleast_1d(fig.subplots(1, panels, squeeze=False)[0])
+    x = np.arange(len(names))
+
+    for ax, weighting in zip(axes, weightings):
+        scores = pd.to_numeric(table[weighting], errors="coerce").to_numpy(dtype=float)
+        finite = np.isfinite(scores)
+        log = _spans_decades(scores, 2.0)
+        if finite.any():
+            top_value = float(scores[finite].max())
+            low_value = float(scores[finite].min())
+        else:
+            top_value, low_value = 1.0, 1.0
+        if log:
+            ax.set_yscale("log")
+            bottom, top = low_value / 4.0, top_value * 6.0
+        else:
+            bottom = min(0.0, low_value * 1.15)
+            top = top_value * 1.22 if top_value > 0 else 1.0
+            if top <= bottom:
+                top = bottom + 1.0
+        ax.set_ylim(bottom, top)
+
+        best = int(np.nanargmin(np.where(finite, scores, np.nan))) if finite.any() else -1
+        for i, (name, score) in enumerate(zip(names, scores)):
+            if np.isfinite(score):
+                base = bottom if log else 0.0
+                ax.bar(i, score - base, bottom=base, color=colours[name], width=0.7,
+                       edgecolor="black" if i == best else "none", lw=1.6 if i == best else 0)
+                ax.annotate(f"{score:.4g}", xy=(i, score), xytext=(0, 2), textcoords="offset points",
+                            ha="center", va="bottom", fontsize="x-small",
+                            fontweight="bold" if i == best else "normal")
+            elif np.isnan(score):
+                ax.text(i, 0.03, "n/a", transform=ax.get_xaxis_transform(), ha="center",
+                        va="bottom", fontsize="x-small", color="0.4")
+            else:
+                ax.add_patch(Rectangle((i - 0.35, 0.0), 0.7, 1.0, transform=ax.get_xaxis_transform(),
+                                       facecolor="none", edgecolor=colours[name], hatch="///",
+                                       lw=1.0))
+                ax.text(i, 0.5, "unstable", transform=ax.get_xaxis_transform(), rotation=90,
+                        ha="center", va="center", fontsize="small", color="0.2",
+                        bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1.5))
+        ax.set_xticks(x, names, rotation=45, ha="right")
+        ax.set_xlim(-0.6, len(names) - 0.4)
+        ax.set_title(f"weights [GF, RC] = {weighting}", fontsize="medium")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.set_axisbelow(True)
+    if weightings:
+        axes[0].set_ylabel("Final best score [-]")
+    else:
+        axes[0].text(0.5, 0.5, "no results", transform=axes[0].transAxes, ha="center")
+    _title(fig, title, "Final best score per optimizer")
+    return _save(fig, path)

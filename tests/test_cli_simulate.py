@@ -1,0 +1,79 @@
+"""`simulate` and `terrain` from the command line, as a user runs them."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from orchestrator import design, terrain
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)],
+                          capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+def test_simulate_writes_scores_traces_figures_and_summary(fmu_path, tmp_path):
+    out = tmp_path / "sim"
+    result = cli("simulate", "--design", "k1=4.4,b_RL=0.24", "--seeds", "1-3", "--trace-seeds", "2",
+                 "--out", out, "--fmu", fmu_path)
+    assert result.returncode == 0, result.stderr
+    assert "mean over 3 seeds" in result.stdout and "sag" in result.stdout
+    scores = pd.read_csv(out / "scores.csv")
+    assert scores["seed"].tolist() == [1, 2, 3] and not scores["failed"].any()
+    summary = dict(pd.read_csv(out / "summary.csv").values)
+    assert float(summary["k1"]) == 4.4 and float(summary["b_RL"]) == 0.24
+    assert float(summary["ground_following"]) == pytest.approx(scores["ground_following"].mean(), rel=1e-12)
+    assert 0 < float(summary["sag_percent"]) < 100
+    assert float(summary["zeta_RL"]) == pytest.approx(design.damping_ratios(design.parse("k1=4.4,b_RL=0.24"))["b_RL"])
+    trace = pd.read_csv(out / "traces" / "seed_0002.csv")
+    assert len(trace) == 10001 and {"time", "y1", "x2", "b1", "int_a1_sq"} <= set(trace.columns)
+    for kind in ("positions", "travel", "damping"):
+        png = out / "figures" / f"seed_0002_{kind}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_takes_a_design_from_a_results_csv(fmu_path, tmp_path):
+    rows = pd.DataFrame([dict(zip(design.NAMES, design.DEFAULT), score=5.0),
+                         dict(zip(design.NAMES, design.parse("k1=4.4")), score=4.0)])
+    rows.to_csv(tmp_path / "results.csv", index=False)
+    result = cli("simulate", "--from-csv", tmp_path / "results.csv", "--row", "best", "--seeds", "1",
+                 "--out", tmp_path / "sim", "--fmu", fmu_path)
+    assert result.returncode == 0, result.stderr
+    assert "k1=4.4 kN/m" in result.stdout
+
+
+def test_simulate_records_an_unstable_design_as_a_result(fmu_path, tmp_path):
+    result = cli("simulate", "--design", "k2=1e8", "--seeds", "1", "--trace-seeds", "1",
+                 "--trace-interval", "0.01", "--out", tmp_path / "sim", "--fmu", fmu_path)
+    assert result.returncode == 0, result.stderr
+    assert "FAILED" in result.stdout and "max_steps" in result.stdout
+    assert pd.read_csv(tmp_path / "sim" / "scores.csv")["failed"].tolist() == [True]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--design", "k9=1"], "unknown parameter 'k9'"),
+    (["--seeds", "5-1"], "not a seed list"),
+    (["--fmu", "/nonexistent/QuarterBike.fmu"], "does not exist"),
+    (["--from-csv", "/nonexistent.csv"], "cannot read results file"),
+])
+def test_simulate_bad_input_names_the_problem(tmp_path, args, message):
+    result = cli("simulate", "--seeds", "1", "--out", tmp_path, *args)  # a later --seeds wins
+    assert result.returncode != 0
+    assert message in result.stderr
+
+
+def test_terrain_export_matches_the_generator_and_runs_in_the_fmu(fmu_path, tmp_path):
+    out = tmp_path / "seed7.csv"
+    result = cli("terrain", "--seed", "7", "--out", out)
+    assert result.returncode == 0, result.stderr
+    table = pd.read_csv(out)
+    assert list(table.columns) == ["time", "y_ground"]
+    assert np.array_equal(table["y_ground"].to_numpy(), terrain.table(7)[1])
+    # Any FMI tool can use it: here fmpy, through the FMU's terrain_file parameter.
+    from fmpy import simulate_fmu
+    run = simulate_fmu(str(fmu_path), stop_time=2.0, start_values={"terrain_file": str(out)})
+    assert run["yg"][-1] == pytest.approx(np.interp(2.0, table["time"], table["y_ground"]), abs=1e-12)

@@ -1,0 +1,205 @@
+"""Figures of a run and of a study: files are written, are real PNGs, and the damping
+curve drawn in Fig. 4 is the resolved Eq. 3a."""
+from __future__ import annotations
+
+import math
+
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib import _pylab_helpers
+
+from orchestrator import plots
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+MIN_BYTES = 5_000
+
+TRAVEL = 0.2
+TIRE = 0.0635
+SPRING_LENGTH = 0.5
+RAMP = 10.0
+CONTACT = 100.0
+
+# Distinct coefficients so each regime is identifiable.
+PARAMS = {
+    "k1": 6000.0, "k2": 20000.0,
+    "b_RH": 4000.0, "b_RL": 2000.0, "b_CL": 3000.0, "b_CH": 1500.0,
+    "v_cross_R": 1.0, "v_cross_C": -1.2,
+}
+
+
+def synthetic_trace(params=PARAMS, duration=2.0, dt=1e-3) -> pd.DataFrame:
+    """Sinusoids in the ranges of a real run: a terrain sloping down ~1 m/s, a suspension
+    working through most of its stroke, a tire that leaves the ground at the crests."""
+    t = np.arange(0.0, duration + dt / 2, dt)
+    yg = -1.0 * t + 0.02 * np.sin(2 * np.pi * 1.5 * t)
+    x1 = -0.5 + 0.45 * np.sin(2 * np.pi * 2.0 * t)
+    x2 = 0.8 + 0.35 * np.sin(2 * np.pi * 3.0 * t + 0.4)
+    y2 = yg + x2 * TIRE
+    y1 = y2 + SPRING_LENGTH + x1 * TRAVEL
+    v1, v2 = np.gradient(y1, t), np.gradient(y2, t)
+    v_net = 1.6 * np.sin(2 * np.pi * 2.5 * t)
+    k1_mod = params["k1"] * (np.exp(-RAMP * (x1 + 1)) + np.exp(RAMP * x1) + 1)
+    k2_mod = params["k2"] * (0.5 * (np.tanh(CONTACT * (1 - x2)) + 1) + np.exp(-RAMP * x2))
+    a1 = np.gradient(v1, t)
+    gap = np.maximum(0.0, x2 - 1)
+    return pd.DataFrame({
+        "time": t, "y1": y1, "v1": v1, "a1": a1, "y2": y2, "v2": v2, "a2": np.gradient(v2, t),
+        "yg": yg, "x1": x1, "x2": x2, "v_net": v_net, "b1": plots.damping_curve(params, v_net),
+        "k1_mod": k1_mod, "k2_mod": k2_mod, "gap": gap,
+        "int_gap": np.cumsum(gap) * dt, "int_a1_sq": np.cumsum(a1 ** 2) * dt,
+    })
+
+
+def assert_png(path) -> None:
+    assert path.is_file(), path
+    assert path.stat().st_size > MIN_BYTES, (path, path.stat().st_size)
+    with open(path, "rb") as handle:
+        assert handle.read(8) == PNG_SIGNATURE
+    image = mpimg.imread(path)
+    assert image.ndim == 3 and image.shape[2] in (3, 4)
+    assert image.shape[0] >= 400 and image.shape[1] >= 600
+    assert float(image[..., :3].std()) > 0.01, "image is blank"
+
+
+@pytest.fixture(scope="module")
+def trace() -> pd.DataFrame:
+    return synthetic_trace()
+
+
+# ----------------------------------------------------------------- the damping curve
+
+@pytest.mark.parametrize("vn, key", [(-5.0, "b_CH"), (-1.0, "b_CL"), (0.5, "b_RL"), (5.0, "b_RH")])
+def test_damping_curve_gives_each_regime_its_coefficient(vn, key):
+    value = plots.damping_curve(PARAMS, vn)
+    assert isinstance(value, float)
+    assert value == pytest.approx(PARAMS[key], rel=1e-6)
+
+
+def test_damping_curve_regimes_with_default_crossovers():
+    params = dict(PARAMS, v_cross_R=2.0, v_cross_C=-2.0)
+    got = plots.damping_curve(params, np.array([-5.0, -1.0, 1.0, 5.0]))
+    want = [params["b_CH"], params["b_CL"], params["b_RL"], params["b_RH"]]
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+
+
+def test_damping_curve_steps_are_centred_on_the_crossovers():
+    # Each tanh step is half way at its centre: b1 is the mean of the two neighbours.
+    at_cross_r = plots.damping_curve(PARAMS, PARAMS["v_cross_R"])
+    at_zero = plots.damping_curve(PARAMS, 0.0)
+    assert at_cross_r == pytest.approx(0.5 * (PARAMS["b_RL"] + PARAMS["b_RH"]), rel=1e-6)
+    assert at_zero == pytest.approx(0.5 * (PARAMS["b_CL"] + PARAMS["b_RL"]), rel=1e-6)
+
+
+def eq3a(p, q, vn):
+    """Design brief section 2, written out term by term."""
+    return ((p["b_CL"] - p["b_CH"]) / 2 * (math.tanh(q * (vn - p["v_cross_C"])) + 1)
+            + (p["b_RL"] - p["b_CL"]) / 2 * (math.tanh(q * vn) + 1)
+            + (p["b_RH"] - p["b_RL"]) / 2 * (math.tanh(q * (vn - p["v_cross_R"])) + 1)
+            + p["b_CH"])
+
+
+@pytest.mark.parametrize("vn", [-1.25, -0.3, 0.01, 0.97, 2.0])
+def test_damping_curve_honours_the_steepness(vn):
+    default = plots.damping_curve(PARAMS, vn)
+    assert default == pytest.approx(eq3a(PARAMS, 100.0, vn), rel=1e-9)
+    soft = plots.damping_curve(dict(PARAMS, damping_steepness=1.0), vn)
+    assert soft == pytest.approx(eq3a(PARAMS, 1.0, vn), rel=1e-9)
+    assert abs(soft - default) > 1.0            # the parameter is really used
+
+
+# ----------------------------------------------------------------- run figures
+
+def test_plot_positions(trace, tmp_path):
+    out = plots.plot_positions(trace, tmp_path / "positions.png", title="Synthetic run")
+    assert out == tmp_path / "positions.png"
+    assert_png(out)
+
+
+def test_plot_travel(trace, tmp_path):
+    out = plots.plot_travel(trace, PARAMS["k1"], PARAMS["k2"], tmp_path / "travel.png")
+    assert_png(out)
+
+
+def test_plot_travel_rejects_non_positive_rates(trace, tmp_path):
+    with pytest.raises(ValueError):
+        plots.plot_travel(trace, 0.0, PARAMS["k2"], tmp_path / "travel.png")
+
+
+def test_plot_damping(trace, tmp_path):
+    out = plots.plot_damping(trace, PARAMS, tmp_path / "damping.png")
+    assert_png(out)
+
+
+@pytest.mark.parametrize("changes", [
+    {"v_cross_R": 40.0, "v_cross_C": -50.0},                        # crossovers far off scale
+    {"b_RH": 1000.0, "b_RL": 1000.0, "b_CL": 1000.0, "b_CH": 1000.0},  # flat curve
+])
+def test_plot_damping_unusual_designs(tmp_path, changes):
+    params = dict(PARAMS, **changes)
+    out = plots.plot_damping(synthetic_trace(params), params, tmp_path / "damping.png")
+    assert_png(out)
+
+
+def test_plot_run_writes_the_three_figures(trace, tmp_path):
+    directory = tmp_path / "nested" / "plots"
+    open_figures = _pylab_helpers.Gcf.get_num_fig_managers()
+    paths = plots.plot_run(trace, PARAMS, directory, "seed01")
+    # Built off pyplot: nothing is registered with a GUI manager or left open.
+    assert _pylab_helpers.Gcf.get_num_fig_managers() == open_figures
+    assert [p.name for p in paths] == ["seed01_positions.png", "seed01_travel.png",
+                                      "seed01_damping.png"]
+    for path in paths:
+        assert path.parent == directory
+        assert_png(path)
+
+
+def test_missing_column_is_reported(trace, tmp_path):
+    with pytest.raises(KeyError, match="v_net"):
+        plots.plot_damping(trace.drop(columns=["v_net"]), PARAMS, tmp_path / "d.png")
+
+
+# ----------------------------------------------------------------- study figures
+
+def _histories(scale_ccd=1.0):
+    rng = np.random.default_rng(3)
+    out = {}
+    for name in ("CCD", "GPS", "CMA"):
+        calls = np.arange(1, 201)
+        best = np.minimum.accumulate(5.0 + 3.0 * rng.random(calls.size))
+        best[:7] = np.inf                                  # unstable first designs
+        out[name] = (calls, best * (scale_ccd if name == "CCD" else 1.0))
+    out["NMS"] = (np.arange(1, 21), np.full(20, np.inf))  # never found a stable design
+    return out
+
+
+@pytest.mark.parametrize("scale_ccd", [1.0, 1e-4])     # linear and logarithmic score axis
+def test_plot_convergence_with_infinite_scores(tmp_path, scale_ccd):
+    out = plots.plot_convergence(_histories(scale_ccd), tmp_path / "convergence.png",
+                                 title="Convergence")
+    assert_png(out)
+
+
+def test_plot_convergence_rejects_mismatched_lengths(tmp_path):
+    with pytest.raises(ValueError, match="CCD"):
+        plots.plot_convergence({"CCD": (np.arange(5), np.ones(4))}, tmp_path / "c.png")
+
+
+def test_plot_final_scores_with_unstable_and_missing(tmp_path):
+    names = ["CCD", "GPS", "NMS", "ASA", "CMA", "PSO", "Firefly"]
+    table = pd.DataFrame({
+        "[1.0, 0.0]": [0.0003, 0.0378, 0.0433, 0.4126, 0.2389, 0.1137, 0.1137],
+        "[0.5, 0.5]": [3.773, 3.495, 3.975, 3.675, 3.221, 3.301, 3.277],
+        "[0.0, 1.0]": [6.057, 5.781, np.inf, 6.344, 6.215, 5.896, np.nan],
+    }, index=names)
+    out = plots.plot_final_scores(table, tmp_path / "final.png")
+    assert_png(out)
+
+
+def test_plot_final_scores_all_unstable(tmp_path):
+    table = pd.DataFrame({"[0.0, 1.0]": [np.inf, np.inf]}, index=["CCD", "GPS"])
+    out = plots.plot_final_scores(table, tmp_path / "final.png", title="All unstable")
+    assert out.is_file()
+    with open(out, "rb") as handle:
+        assert handle.read(8) == PNG_SIGNATURE
