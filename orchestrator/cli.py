@@ -1,36 +1,24 @@
-"""Command line: python -m orchestrator {simulate, terrain} ..."""
+"""Command line: python -m orchestrator {run, report, compare, simulate, terrain} ..."""
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import design, terrain
-from .evaluation import EvaluationSettings, SolverSettings
+from .evaluation import EvaluationSettings, SolverSettings, parse_seed_list
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
-    """'1-20', '3', '1,4,9-12' -> a tuple of seed numbers."""
-    seeds = []
-    for part in text.split(","):
-        part = part.strip()
-        try:
-            if "-" in part:
-                first, last = (int(v) for v in part.split("-", 1))
-                if last < first:
-                    raise ValueError
-                seeds.extend(range(first, last + 1))
-            elif part:
-                seeds.append(int(part))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"'{text}' is not a seed list such as 1-20 or 1,4,9-12") from None
-    if not seeds:
-        raise argparse.ArgumentTypeError("no seeds given")
-    return tuple(seeds)
+    try:
+        return parse_seed_list(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def design_from_csv(path: str, row: str | None) -> np.ndarray:
@@ -87,6 +75,61 @@ def command_terrain(args) -> int:
     return 0
 
 
+QUICK = {"study.budget": 60, "study.name": "quick", "evaluation.seeds": [1, 2, 3, 4, 5]}
+
+
+def command_run(args) -> int:
+    from . import config, evaluation
+    from .study import Study
+    if args.resume:
+        if args.config or args.quick or args.budget or args.name or args.trials:
+            raise ValueError("--resume continues a study with its saved config.toml; "
+                             "drop --config, --quick, --budget, --trials and --name")
+        study = Study.open(args.resume)
+    else:
+        overrides = dict(QUICK) if args.quick else {}
+        for key, value in (("study.budget", args.budget), ("study.trials", args.trials),
+                           ("study.name", args.name), ("study.output_dir", args.out)):
+            if value is not None:
+                overrides[key] = value
+        resolved = config.load(args.config, overrides)
+        study = Study.create(resolved, Path(resolved["study"]["output_dir"]) / resolved["study"]["name"])
+    s = study.config["study"]
+    workers = args.workers if args.workers is not None else (s["workers"] or None)
+    print(f"study {study.directory}: {len(study.specs)} runs x {s['budget']} calls, "
+          f"{len(study.settings.seeds)} terrain seeds", file=sys.stderr)
+    started = time.perf_counter()
+    with evaluation.make_pool(study.settings, study.terrain_dir, s["fmu"] or None, workers) as pool:
+        study.run(pool, progress=False if args.no_progress else None)
+    print(f"finished in {time.perf_counter() - started:.1f} s; results in {study.directory}/", file=sys.stderr)
+    return _report(study.directory)
+
+
+def _report(directory: Path) -> int:
+    from . import report
+    paths = report.write_reports(directory)
+    table = Path(directory) / "reports" / "table1.md"
+    if table.exists():
+        print(table.read_text())
+    print(f"reports: {', '.join(str(p) for p in paths[:3])}{' ...' if len(paths) > 3 else ''}")
+    return 0
+
+
+def command_report(args) -> int:
+    return _report(Path(args.study))
+
+
+def command_compare(args) -> int:
+    from . import compare
+    seeds = (args.seeds or tuple(range(101, 121))) if args.rescore else None
+    if args.seeds and not args.rescore:
+        raise ValueError("--seeds chooses the terrain for --rescore: add --rescore")
+    result = compare.run_compare(args.inputs, Path(args.out), rescore_seeds=seeds, fmu_path=args.fmu,
+                                 workers=args.workers, all_runs=args.all_runs)
+    print(compare.format_comparison(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
                                      description="Tune a quarter-bike suspension by simulation.")
@@ -110,6 +153,33 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default="results/simulate", help="output folder (default: %(default)s)")
     sim.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu, built if missing)")
     sim.set_defaults(run=command_simulate)
+
+    run = commands.add_parser("run", help="run the study (default: the paper's 7 optimizers x 3 weightings)")
+    run.add_argument("--config", help="TOML file overriding the paper's study (see docs/configuration.md)")
+    run.add_argument("--quick", action="store_true", help="a short taste: 60 calls per run on 5 seeds")
+    run.add_argument("--budget", type=int, help="objective calls per run (study.budget)")
+    run.add_argument("--trials", type=int, help="independent runs per optimizer and weighting")
+    run.add_argument("--name", help="study name: results go to <output_dir>/<name>/")
+    run.add_argument("--out", help="output folder for studies (study.output_dir, default results)")
+    run.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    run.add_argument("--resume", metavar="DIR", help="continue the killed study in DIR")
+    run.add_argument("--no-progress", action="store_true", help="no progress bars")
+    run.set_defaults(run=command_run)
+
+    rep = commands.add_parser("report", help="regenerate a study's tables and figures from its CSVs")
+    rep.add_argument("study", help="the study folder, e.g. results/paper")
+    rep.set_defaults(run=command_report)
+
+    cmp_ = commands.add_parser("compare", help="tunings from saved results side by side")
+    cmp_.add_argument("inputs", nargs="+", help="study folders or CSV files with design columns")
+    cmp_.add_argument("--rescore", action="store_true", help="score every tuning on fresh terrain seeds")
+    cmp_.add_argument("--seeds", type=parse_seeds, help="seeds for --rescore (default 101-120)")
+    cmp_.add_argument("--all-runs", action="store_true", help="every run of a study, not only each "
+                                                               "weighting's best")
+    cmp_.add_argument("--out", default="results/compare", help="output folder (default: %(default)s)")
+    cmp_.add_argument("--workers", type=int, help="worker processes for scoring")
+    cmp_.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu)")
+    cmp_.set_defaults(run=command_compare)
 
     ter = commands.add_parser("terrain", help="export a seed's terrain table as CSV for any FMI tool")
     ter.add_argument("--seed", type=int, required=True)

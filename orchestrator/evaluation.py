@@ -25,6 +25,25 @@ from .fmu import FmuInstance, QuarterBikeFmu, RunOutcome
 START_MODES = {"equilibrium": 0, "unloaded": 1}
 
 
+def parse_seed_list(text: str) -> tuple[int, ...]:
+    """'1-20', '3', '1,4,9-12' -> the seed numbers."""
+    seeds = []
+    for part in (p.strip() for p in text.split(",")):
+        try:
+            if "-" in part:
+                first, last = (int(v) for v in part.split("-", 1))
+                if last < first:
+                    raise ValueError
+                seeds.extend(range(first, last + 1))
+            elif part:
+                seeds.append(int(part))
+        except ValueError:
+            raise ValueError(f"'{text}' is not a seed list such as 1-20 or 1,4,9-12") from None
+    if not seeds:
+        raise ValueError("no seeds given")
+    return tuple(seeds)
+
+
 @dataclass(frozen=True)
 class ModelConstants:
     """The model's fixed parameters (SI), passed to the FMU under these names."""
@@ -191,6 +210,11 @@ def start_worker(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path
 
 def evaluate_in_worker(x) -> PointResult:
     return _worker_evaluator.evaluate(x)
+
+
+def trace_in_worker(x, seed: int, interval: float):
+    """The trace of design x on one seed (a DataFrame), recorded in a worker."""
+    return _worker_evaluator.run(x, seed, interval).trace
 
 
 def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None, workers=None):

@@ -48,7 +48,10 @@ def _worker_main(connection, initializer, initargs):
         except BaseException as error:       # report it; the worker stays usable
             reply = (task_id, False, RuntimeError(f"{type(error).__name__}: {error}\n"
                                                   f"{traceback.format_exc()}"))
-        connection.send(reply)
+        try:
+            connection.send(reply)
+        except OSError:                      # the pool went away while this task ran
+            return
 
 
 class _Worker:

@@ -1,0 +1,318 @@
+"""The study configuration: a TOML file over the paper's study as defaults.
+
+Every key is checked before anything runs: an unknown key, a value of the wrong type or
+out of range is a ConfigError that names the key and says what is allowed. The resolved
+configuration (every default filled in) is saved with the results as config.toml, so a
+study can be resumed or repeated from its folder alone.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from . import design, terrain
+from .evaluation import START_MODES, EvaluationSettings, ModelConstants, SolverSettings, parse_seed_list
+from .optimizers import ALGORITHMS, check_hyperparameters, default_hyperparameters
+
+PAPER_ORDER = ("ccd", "gps", "nms", "asa", "cma", "pso", "firefly")
+PAPER_WEIGHTINGS = [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
+
+
+class ConfigError(ValueError):
+    pass
+
+
+# ---- Value checks: each returns the cleaned value or raises ConfigError ---------------------
+
+def _number(key, value, low=None, high=None, strict_low=False, integer=False):
+    kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
+        raise ConfigError(f"{key} must be {kind}, got {value!r} ({type(value).__name__})")
+    if not integer and not math.isfinite(value):
+        raise ConfigError(f"{key} must be finite, got {value!r}")
+    if low is not None and (value <= low if strict_low else value < low):
+        raise ConfigError(f"{key} must be {'>' if strict_low else '>='} {low}, got {value!r}")
+    if high is not None and value > high:
+        raise ConfigError(f"{key} must be <= {high}, got {value!r}")
+    return value if integer else float(value)
+
+
+def positive(key, value):
+    return _number(key, value, 0, strict_low=True)
+
+
+def nonnegative(key, value):
+    return _number(key, value, 0)
+
+
+def any_number(key, value):
+    return _number(key, value)
+
+
+def count(minimum):
+    return lambda key, value: _number(key, value, minimum, integer=True)
+
+
+def fraction(key, value):
+    return _number(key, value, 0, 1, strict_low=True)
+
+
+def text(key, value):
+    if not isinstance(value, str):
+        raise ConfigError(f"{key} must be a string, got {value!r}")
+    return value
+
+
+def choice(options):
+    def check(key, value):
+        if value not in options:
+            raise ConfigError(f"{key} = {value!r} is not allowed; choose one of {', '.join(map(str, options))}")
+        return value
+    return check
+
+
+def seeds(key, value):
+    """A list of seed integers, or a string range '1-20' / '1,4,9-12'."""
+    if isinstance(value, str):
+        try:
+            return list(parse_seed_list(value))
+        except ValueError as error:
+            raise ConfigError(f"{key}: {error}") from None
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{key} must be a non-empty list of integers or a range like '1-20', got {value!r}")
+    return [_number(f"{key}[{i}]", v, 0, integer=True) for i, v in enumerate(value)]
+
+
+def weightings(key, value):
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{key} must be a list of [w_gf, w_rc] pairs, e.g. [[1.0, 0.0], [0.5, 0.5]]")
+    cleaned = []
+    for i, pair in enumerate(value):
+        where = f"{key}[{i}]"
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise ConfigError(f"{where} must be a pair [w_gf, w_rc] of weights >= 0, got {pair!r}")
+        w = [nonnegative(f"{where}[{j}]", v) for j, v in enumerate(pair)]
+        if w[0] == w[1] == 0:
+            raise ConfigError(f"{where} = {pair!r}: at least one weight must be > 0")
+        cleaned.append(w)
+    return cleaned
+
+
+def optimizer_list(key, value):
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{key} must be a non-empty list of optimizer names")
+    for name in value:
+        choice(PAPER_ORDER)(key, name)
+    return list(value)
+
+
+def design_vector(key, value):
+    if not isinstance(value, list) or len(value) != design.DIMENSION:
+        raise ConfigError(f"{key} must be a list of {design.DIMENSION} numbers ({', '.join(design.NAMES)})")
+    x = [any_number(f"{key}[{i}]", v) for i, v in enumerate(value)]
+    if design.unphysical_reason(x):
+        raise ConfigError(f"{key}: {design.unphysical_reason(x)}")
+    return x
+
+
+# ---- The schema: section -> key -> (default, check) -------------------------------------
+
+def _from_dataclass(instance, checks: dict[str, Callable]) -> dict[str, tuple[Any, Callable]]:
+    return {f.name: (getattr(instance, f.name), checks.get(f.name, positive))
+            for f in dataclasses.fields(instance)}
+
+
+_solver, _terrain, _constraints = SolverSettings(), terrain.TerrainSpec(), design.Constraints()
+SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
+    "study": {
+        "name": ("paper", text),
+        "output_dir": ("results", text),
+        "budget": (640, count(1)),
+        "trials": (1, count(1)),
+        "seed": (0, count(0)),
+        "workers": (0, count(0)),
+        "fmu": ("", text),
+        "weightings": (PAPER_WEIGHTINGS, weightings),
+        "optimizers": (list(PAPER_ORDER), optimizer_list),
+        "start": (design.DEFAULT.tolist(), design_vector),
+        "trace_seed": (1, count(0)),
+    },
+    "evaluation": {
+        "seeds": (list(range(1, 21)), seeds),
+        "duration": (10.0, positive),
+        "start_mode": ("equilibrium", choice(tuple(START_MODES))),
+        "rtol": (_solver.rtol, fraction),
+        "abs_tol": (_solver.abs_tol, positive),
+        "max_steps": (_solver.max_steps, count(1)),
+        "run_time_limit": (_solver.run_time_limit, positive),
+    },
+    "model": _from_dataclass(ModelConstants(), {"g": nonnegative}),
+    "terrain": {name: (getattr(_terrain, name), check) for name, check in (
+        ("slope_mean", any_number), ("slope_variance", nonnegative), ("wheel_diameter", positive),
+        ("speed", positive), ("dt", positive), ("table_step", positive))},
+    "constraints": {"zeta_min": (_constraints.zeta_min, nonnegative),
+                    "zeta_max": (_constraints.zeta_max, positive),
+                    "penalty_weight": (_constraints.penalty_weight, nonnegative)},
+}
+
+# The paper's per-parameter steps for the optimizers that take a step vector.
+PAPER_HYPERPARAMETERS = {name: ({"step": design.PAPER_STEP.tolist()}
+                                if "step" in default_hyperparameters(name) else {})
+                         for name in PAPER_ORDER}
+
+
+def _check_hyperparameter(key, value, default):
+    if default is None or isinstance(default, (list, tuple)):   # a vector, or one number
+        if isinstance(value, list):
+            return [any_number(f"{key}[{i}]", v) for i, v in enumerate(value)]
+        return value if isinstance(value, int) and not isinstance(value, bool) else any_number(key, value)
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} must be true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        return _number(key, value, integer=True)
+    if isinstance(default, float):
+        return any_number(key, value)
+    return text(key, value)
+
+
+def _optimizers_section(given: dict) -> dict:
+    if not isinstance(given, dict):
+        raise ConfigError("[optimizers] must be a table of [optimizers.<name>] tables")
+    resolved = {}
+    for name in PAPER_ORDER:
+        defaults = default_hyperparameters(name)
+        try:
+            check_hyperparameters(name, given.get(name, {}))
+        except ValueError as error:
+            raise ConfigError(f"[optimizers.{name}]: {error}") from None
+        # Every default that TOML can hold (None means "derived", e.g. CMA's population).
+        values = {**{k: v for k, v in defaults.items() if v is not None},
+                  **PAPER_HYPERPARAMETERS[name], **given.get(name, {})}
+        resolved[name] = {k: _check_hyperparameter(f"optimizers.{name}.{k}", v, defaults[k])
+                          for k, v in values.items()}
+    unknown = set(given) - set(PAPER_ORDER)
+    if unknown:
+        raise ConfigError(f"unknown optimizer section [optimizers.{sorted(unknown)[0]}]; "
+                          f"the optimizers are {', '.join(PAPER_ORDER)}")
+    return resolved
+
+
+def resolve(given: dict) -> dict:
+    """Defaults overlaid by given, every value checked."""
+    unknown = set(given) - set(SCHEMA) - {"optimizers"}
+    if unknown:
+        raise ConfigError(f"unknown section [{sorted(unknown)[0]}]; the sections are "
+                          f"{', '.join([*SCHEMA, 'optimizers'])}")
+    resolved = {}
+    for section, keys in SCHEMA.items():
+        values = given.get(section, {})
+        if not isinstance(values, dict):
+            raise ConfigError(f"[{section}] must be a table of settings")
+        extra = set(values) - set(keys)
+        if extra:
+            raise ConfigError(f"unknown key '{section}.{sorted(extra)[0]}'; the keys of [{section}] "
+                              f"are {', '.join(keys)}")
+        resolved[section] = {key: check(f"{section}.{key}", values.get(key, default))
+                             for key, (default, check) in keys.items()}
+    resolved["optimizers"] = _optimizers_section(given.get("optimizers", {}))
+    _check_consistency(resolved)
+    return resolved
+
+
+def _check_consistency(c: dict):
+    if c["constraints"]["zeta_min"] >= c["constraints"]["zeta_max"]:
+        raise ConfigError("constraints.zeta_min must be below constraints.zeta_max")
+    try:
+        _ = settings_of(c).terrain.decimation
+        settings_of(c)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+
+
+def load(path: str | Path | None, overrides: dict | None = None) -> dict:
+    """The resolved config of a TOML file (None: the paper's study), with overrides on top."""
+    given = {}
+    if path is not None:
+        try:
+            with open(path, "rb") as f:
+                given = tomllib.load(f)
+        except FileNotFoundError:
+            raise ConfigError(f"config file '{path}' does not exist") from None
+        except tomllib.TOMLDecodeError as error:
+            raise ConfigError(f"config file '{path}' is not valid TOML: {error}") from None
+    for dotted, value in (overrides or {}).items():
+        section, key = dotted.split(".")
+        given.setdefault(section, {})[key] = value
+    return resolve(given)
+
+
+def settings_of(c: dict) -> EvaluationSettings:
+    """The evaluation settings a resolved config describes."""
+    e = c["evaluation"]
+    return EvaluationSettings(
+        seeds=tuple(e["seeds"]), duration=e["duration"], start_mode=e["start_mode"],
+        model=ModelConstants(**c["model"]),
+        solver=SolverSettings(rtol=e["rtol"], abs_tol=e["abs_tol"], max_steps=e["max_steps"],
+                              run_time_limit=e["run_time_limit"]),
+        terrain=terrain.TerrainSpec(**c["terrain"], duration=e["duration"]),
+        constraints=design.Constraints(**c["constraints"]))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One optimizer run of the study."""
+    optimizer: str
+    weights: tuple[float, float]
+    trial: int
+    seed: int
+    hyperparameters: dict
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.optimizer}_w{self.weights[0]:g}-{self.weights[1]:g}_t{self.trial}"
+
+
+def runs_of(c: dict) -> list[RunSpec]:
+    """Every (optimizer, weighting, trial), in the study's canonical order."""
+    s = c["study"]
+    return [RunSpec(name, tuple(w), trial, s["seed"] + trial, c["optimizers"][name])
+            for name in s["optimizers"] for w in s["weightings"] for trial in range(s["trials"])]
+
+
+# ---- Saving ----------------------------------------------------------------------------
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return str(value)
+
+
+def to_toml(c: dict) -> str:
+    lines = ["# The resolved study configuration: every setting, defaults included."]
+    for section, values in c.items():
+        if section == "optimizers":
+            for name, hyper in values.items():
+                lines.append(f"\n[optimizers.{name}]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in hyper.items()]
+        else:
+            lines.append(f"\n[{section}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+    return "\n".join(lines) + "\n"
+
+
+def save(c: dict, path: str | Path) -> Path:
+    path = Path(path)
+    path.write_text(to_toml(c))
+    return path
