@@ -196,6 +196,20 @@ def _scalar_variable(v: Variable) -> ET.Element:
     return element
 
 
+def variables_markdown(info: ModelInfo) -> str:
+    """The variable table for the documentation (docs/fmu_variables.md is this, verbatim)."""
+    lines = ["# QuarterBike FMU variables", "",
+             "Generated from `fmu_src/variables.def` by `python build_fmu.py --docs docs/fmu_variables.md`;",
+             "a test keeps this file equal to the list. Parameters are `fixed`: set them before",
+             "initialization (after `fmi2Reset` for a new run).", "",
+             "| name | causality | type | unit | start | description |", "|---|---|---|---|---|---|"]
+    for v in info.variables:
+        start = "" if v.start is None else (f'"{v.start}"' if v.type_name == "String" else _number(v.start))
+        lines.append(f"| `{v.name}` | {v.causality} | {v.type_name} | {v.unit or ''} | {start} | {v.description} |")
+    experiment = ", ".join(f"{k} {_number(v)}" for k, v in info.default_experiment.items())
+    return "\n".join(lines + ["", f"DefaultExperiment: {experiment}.", ""])
+
+
 # ---- Compiling --------------------------------------------------------------------------
 
 def fmi_headers() -> Path:
@@ -319,7 +333,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUTPUT, help="FMU to write (default: %(default)s)")
     parser.add_argument("--cc", help="C compiler (default: $CC, cc, gcc or clang)")
     parser.add_argument("--no-validate", action="store_true", help="skip the fmpy validation")
+    parser.add_argument("--docs", type=Path, help="also write the variable table (Markdown) here")
     args = parser.parse_args(argv)
+    if args.docs:
+        args.docs.write_text(variables_markdown(parse_variables()))
     try:
         fmu = build(args.out, args.cc, check=not args.no_validate)
     except BuildError as error:

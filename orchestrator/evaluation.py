@@ -151,19 +151,20 @@ class Evaluator:
             self._instances[seed] = self.fmu.instance(f"seed{seed}")
         return self._instances[seed]
 
-    def run(self, x, seed: int, trace_interval: float | None = None) -> RunOutcome:
+    def _reals(self, x) -> dict[str, float]:
+        return {**self._constants, **design.to_fmu_parameters(x)}
+
+    def run(self, x, seed: int, trace_interval: float | None = None, reals=None) -> RunOutcome:
         """One run of design x on the terrain of seed (also for seeds outside the settings)."""
         if seed not in self.tables:
             self.tables.update(terrain.ensure_tables([seed], self.settings.terrain, self.terrain_dir))
-        reals = {**self._constants, **design.to_fmu_parameters(x)}
-        return self.instance(seed).run(reals, self._integers, str(self.tables[seed]),
+        return self.instance(seed).run(reals or self._reals(x), self._integers, str(self.tables[seed]),
                                        self.settings.duration, self.settings.solver.rtol, trace_interval)
 
     def static_outputs(self, x) -> dict[str, float]:
         """The FMU's outputs at static equilibrium for design x (whatever the start mode)."""
         seed = self.settings.seeds[0]
-        reals = {**self._constants, **design.to_fmu_parameters(x)}
-        return self.instance(seed).initial_outputs(reals, {**self._integers, "start_mode": 0},
+        return self.instance(seed).initial_outputs(self._reals(x), {**self._integers, "start_mode": 0},
                                                    str(self.tables[seed]), self.settings.solver.rtol)
 
     def evaluate(self, x) -> PointResult:
@@ -173,9 +174,9 @@ class Evaluator:
         unphysical = design.unphysical_reason(x)
         if unphysical:
             return failed_point(x, f"unphysical: {unphysical}")
-        results = []
+        results, reals = [], self._reals(x)
         for seed in self.settings.seeds:
-            outcome = self.run(x, seed)
+            outcome = self.run(x, seed, reals=reals)
             results.append(SeedResult(seed, outcome.ground_following, outcome.ride_comfort, outcome.failed,
                                       outcome.reason, outcome.steps, outcome.rejected, outcome.wall_time))
             if outcome.failed:

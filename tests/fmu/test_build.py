@@ -112,3 +112,9 @@ def test_fmpy_command_line_drives_y_ground_from_an_input_csv(fmu_path, tmp_path)
     assert before["yg"].abs().max() == 0.0 and before["a1"].abs().max() < 1e-6  # at rest before
     assert after["yg"].iloc[-1] == pytest.approx(0.05)                         # the step arrived
     assert table["a1"].abs().max() > 1.0                                        # and shook the frame
+
+
+def test_variable_documentation_is_generated_from_the_list():
+    documented = (build_fmu.ROOT / "docs" / "fmu_variables.md").read_text()
+    assert documented == build_fmu.variables_markdown(build_fmu.parse_variables()), \
+        "docs/fmu_variables.md is stale: run `python build_fmu.py --docs docs/fmu_variables.md`"

@@ -1,0 +1,148 @@
+"""The study end to end from the command line: files, resume after SIGKILL, determinism."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from orchestrator import design, results
+
+SMALL = """
+[study]
+name = "{name}"
+output_dir = "{out}"
+budget = {budget}
+optimizers = ["gps", "cma"]
+weightings = [[0.5, 0.5]]
+fmu = "{fmu}"
+
+[evaluation]
+seeds = [1, 2]
+"""
+
+
+def write_config(tmp_path, fmu_path, name="small", budget=30):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(SMALL.format(name=name, out=tmp_path / "results", budget=budget, fmu=fmu_path))
+    return path
+
+
+def cli(*args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
+                          text=True, timeout=600, **kwargs)
+
+
+def comparable(path):
+    """evaluations.csv without its wall-time column."""
+    return pd.read_csv(path).drop(columns=list(results.WALL_TIME_COLUMNS))
+
+
+@pytest.fixture(scope="module")
+def small_study(fmu_path, tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp("study")
+    result = cli("run", "--config", write_config(tmp_path, fmu_path), "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    return tmp_path / "results" / "small", result
+
+
+def test_small_study_writes_consistent_files(small_study):
+    directory, result = small_study
+    evaluations = pd.read_csv(directory / "evaluations.csv")
+    runs = pd.read_csv(directory / "runs.csv")
+    assert list(evaluations.columns) == list(results.EVALUATION_COLUMNS)
+    assert list(runs.columns) == list(results.RUN_COLUMNS)
+    assert len(evaluations) == 2 * 30 and set(runs["run_id"]) == {"gps_w0.5-0.5_t0", "cma_w0.5-0.5_t0"}
+    for run_id, rows in evaluations.groupby("run_id"):
+        assert rows["call"].tolist() == list(range(1, 31))
+        run = runs.set_index("run_id").loc[run_id]
+        assert run["best_score"] == rows["score"].min()
+        assert run["calls"] == 30
+        best = rows.loc[rows["score"].idxmin()]
+        assert [run[n] for n in design.NAMES] == [best[n] for n in design.NAMES]
+        assert run["distinct_points"] == len(rows[list(design.NAMES)].drop_duplicates())
+    # The score column is the weighted objective plus the penalty.
+    finite = evaluations[np.isfinite(evaluations["score"])]
+    assert np.allclose(finite["score"], 0.5 * finite["ground_following"] + 0.5 * finite["ride_comfort"]
+                       + finite["penalty"], rtol=1e-12)
+    assert (directory / "config.toml").is_file()
+    assert len(list((directory / "terrain").rglob("seed_*.csv"))) == 2
+    assert list((directory / "traces").glob("best_w0.5-0.5_seed1.csv"))
+
+
+def test_reports_agree_with_the_evaluations(small_study):
+    directory, result = small_study
+    table1 = pd.read_csv(directory / "reports" / "table1.csv")
+    evaluations = pd.read_csv(directory / "evaluations.csv")
+    assert (directory / "reports" / "table1.md").is_file() and (directory / "reports" / "table2.md").is_file()
+    assert list((directory / "reports").glob("*.png"))
+    numbers = table1.select_dtypes("number").to_numpy().ravel()
+    assert np.isclose(numbers, evaluations["score"].min(), rtol=1e-9).any()
+    table2 = pd.read_csv(directory / "reports" / "table2.csv")
+    best = evaluations.loc[evaluations["score"].idxmin()]
+    assert table2.iloc[0]["k1"] == pytest.approx(best["k1"])
+
+
+def test_report_regenerates_from_the_csvs(small_study, tmp_path):
+    directory, _ = small_study
+    (directory / "reports" / "table1.md").unlink()
+    result = cli("report", directory)
+    assert result.returncode == 0, result.stderr
+    assert (directory / "reports" / "table1.md").is_file()
+
+
+def test_existing_study_is_not_overwritten(small_study, fmu_path):
+    directory, _ = small_study
+    result = cli("run", "--config", directory.parent.parent / "small.toml")
+    assert result.returncode != 0
+    assert "already holds a study" in result.stderr and "--resume" in result.stderr
+
+
+def test_one_and_two_workers_give_identical_results(small_study, fmu_path, tmp_path):
+    directory, _ = small_study
+    result = cli("run", "--config", write_config(tmp_path, fmu_path, name="one"), "--workers", "1")
+    assert result.returncode == 0, result.stderr
+    assert comparable(tmp_path / "results" / "one" / "evaluations.csv").equals(
+        comparable(directory / "evaluations.csv"))
+
+
+def test_killed_study_resumes_to_the_same_results(fmu_path, tmp_path):
+    config = write_config(tmp_path, fmu_path, name="killed", budget=80)
+    reference = cli("run", "--config", write_config(tmp_path, fmu_path, name="whole", budget=80))
+    assert reference.returncode == 0, reference.stderr
+
+    evaluations = tmp_path / "results" / "killed" / "evaluations.csv"
+    process = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "--config", str(config)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if evaluations.exists() and sum(1 for _ in open(evaluations)) > 40:
+            break
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)          # the study and its workers, mid-study
+    process.wait()
+    written = sum(1 for _ in open(evaluations)) - 1
+    assert 0 < written < 160, "the kill must land mid-study"
+
+    resumed = cli("run", "--resume", tmp_path / "results" / "killed")
+    assert resumed.returncode == 0, resumed.stderr
+    assert comparable(evaluations).equals(comparable(tmp_path / "results" / "whole" / "evaluations.csv"))
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[study]\nbudgett = 5\n", "unknown key 'study.budgett'"),
+    ("[study]\nbudget = 'many'\n", "study.budget must be an integer"),
+    ("[study]\nweightings = [[1.0, -0.5]]\n", "study.weightings[0][1] must be >= 0"),
+])
+def test_config_errors_stop_the_run_before_anything_runs(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    result = cli("run", "--config", path, "--out", tmp_path / "results")
+    assert result.returncode != 0
+    assert message in result.stderr
+    assert not (tmp_path / "results").exists()
