@@ -1,0 +1,595 @@
+"""Tunings from saved results side by side, optionally re-scored on fresh terrain seeds.
+
+An input is either a study directory (``results/<study>/``: the best run of each weighting
+from its runs.csv, or every run) or a CSV file with the eight design columns (one tuning
+per row: a study's runs.csv, evaluations.csv or reports/table2.csv, or a hand-written
+file). :func:`run_compare` puts the tunings in one table with what a rider reads off them
+(sag, static tire compression, damping ratios) and, given ``rescore_seeds``, scores each
+of them on terrain seeds the optimizers never saw: a tuning whose score rises markedly
+there was fitted to the study's seeds rather than to rough ground in general.
+
+It writes ``comparison.csv``, ``comparison.md`` and ``comparison.png`` into the output
+directory; :func:`format_comparison` gives the same tables for a terminal.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import design, evaluation, rider
+from .evaluation import EvaluationSettings
+from .report import OPTIMIZER_ORDER, load_study, markdown_table, weighting_text
+
+__all__ = ["CompareResult", "TUNING_COLUMNS", "format_comparison", "load_tunings", "run_compare"]
+
+TUNING_COLUMNS = ["label", "source", "run_id", "optimizer", "w_gf", "w_rc", "saved_score",
+                  "saved_ground_following", "saved_ride_comfort", *design.NAMES]
+RIDER_COLUMNS = ["sag_percent", "tire_compression_percent", "zeta_RH", "zeta_RL", "zeta_CL", "zeta_CH"]
+RESCORE_COLUMNS = ["rescored_ground_following", "rescored_ride_comfort", "rescored_penalty",
+                   "rescored_score", "score_change", "score_change_percent", "rescored_failed",
+                   "rescored_reason"]
+
+# Alternative column names accepted in a CSV input, first match wins.
+_SCORE_NAMES = ("saved_score", "score", "best_score")
+_GF_NAMES = ("saved_ground_following", "ground_following", "best_ground_following")
+_RC_NAMES = ("saved_ride_comfort", "ride_comfort", "best_ride_comfort", "ride_comfort [m/s^2]")
+
+
+@dataclass
+class CompareResult:
+    table: pd.DataFrame                      # one row per tuning (the columns of comparison.csv)
+    paths: list[Path]                        # files written
+    out_dir: Path
+    rescore_seeds: tuple[int, ...] | None
+    settings: EvaluationSettings             # model, solver and terrain used for sag and rescoring
+    notes: list[str] = field(default_factory=list)
+
+
+# --------------------------------------------------------------------------- loading
+
+def _study_name(directory: Path) -> str:
+    try:
+        config = tomllib.loads((directory / "config.toml").read_text())
+        name = config.get("study", {}).get("name")
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError, AttributeError):
+        name = None
+    return str(name) if name else directory.resolve().name
+
+
+def _runs_of_study(directory: Path) -> pd.DataFrame:
+    """runs.csv of a study in the tuning columns; from evaluations.csv while none exists."""
+    runs_path = directory / "runs.csv"
+    if runs_path.is_file():
+        try:
+            runs = pd.read_csv(runs_path)
+        except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as error:
+            raise ValueError(f"'{directory}': cannot read runs.csv ({error})") from None
+        needed = ["run_id", "optimizer", "w_gf", "w_rc", "best_score", *design.NAMES]
+        missing = [c for c in needed if c not in runs.columns]
+        if missing:
+            raise ValueError(f"'{directory}': runs.csv lacks the column(s) {', '.join(missing)}")
+        runs = runs.rename(columns={"best_score": "saved_score",
+                                    "best_ground_following": "saved_ground_following",
+                                    "best_ride_comfort": "saved_ride_comfort"})
+    elif (directory / "evaluations.csv").is_file():
+        runs = load_study(directory).bests.rename(columns={
+            "best_score": "saved_score", "ground_following": "saved_ground_following",
+            "ride_comfort": "saved_ride_comfort"})
+    else:
+        raise ValueError(f"'{directory}' is a directory but not a study: it has neither runs.csv nor "
+                         "evaluations.csv. Give a study directory (made by 'python -m orchestrator run') "
+                         f"or a CSV file with the design columns {', '.join(design.NAMES)}")
+    if runs.empty:
+        raise ValueError(f"'{directory}': the study has no runs yet")
+    for column in ("w_gf", "w_rc", "saved_score", *design.NAMES):
+        runs[column] = pd.to_numeric(runs[column], errors="coerce")
+    runs["saved_score"] = runs["saved_score"].fillna(math.inf)
+    runs["run_id"] = runs["run_id"].astype(str)
+    runs["optimizer"] = runs["optimizer"].astype(str)
+    return runs
+
+
+def _from_study(directory: Path, all_runs: bool) -> pd.DataFrame:
+    name = _study_name(directory)
+    runs = _runs_of_study(directory)
+    order = {o: i for i, o in enumerate(OPTIMIZER_ORDER)}
+    runs = runs.assign(_order=runs["optimizer"].map(order).fillna(len(order)))
+    runs = runs.sort_values(["w_gf", "w_rc", "_order"], ascending=[False, True, True], kind="stable")
+    if not all_runs:
+        picked = []
+        for _, group in runs.groupby(["w_gf", "w_rc"], sort=False):
+            picked.append(group.iloc[int(np.argmin(group["saved_score"].to_numpy(dtype=float)))])
+        runs = pd.DataFrame(picked)
+    rows = []
+    for _, run in runs.iterrows():
+        weighting = weighting_text(run["w_gf"], run["w_rc"])
+        label = f"{name}: {run['run_id']}" if all_runs else f"{name}: {run['optimizer']} {weighting}"
+        rows.append({"label": label, "source": name, "run_id": run["run_id"],
+                     "optimizer": run["optimizer"], "w_gf": run["w_gf"], "w_rc": run["w_rc"],
+                     "saved_score": run["saved_score"],
+                     "saved_ground_following": run.get("saved_ground_following", math.nan),
+                     "saved_ride_comfort": run.get("saved_ride_comfort", math.nan),
+                     **{n: run[n] for n in design.NAMES}})
+    return pd.DataFrame(rows, columns=TUNING_COLUMNS)
+
+
+def _design_columns(table: pd.DataFrame) -> dict[str, str]:
+    """Design parameter -> column: 'k1' or, as in table2.csv, 'k1 [kN/m]'."""
+    found = {}
+    for name in design.NAMES:
+        for column in table.columns:
+            text = str(column).strip()
+            if text == name or text.startswith(name + " ["):
+                found[name] = column
+                break
+    return found
+
+
+def _first(table: pd.DataFrame, names) -> pd.Series:
+    for name in names:
+        if name in table.columns:
+            return pd.to_numeric(table[name], errors="coerce")
+    return pd.Series(math.nan, index=table.index)
+
+
+def _from_csv(path: Path) -> pd.DataFrame:
+    try:
+        table = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"'{path}' is empty: a tunings CSV has a header with the design columns "
+                         f"{', '.join(design.NAMES)} and one row per tuning") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as error:
+        raise ValueError(f"'{path}' is not a readable CSV file: {error}") from None
+    columns = _design_columns(table)
+    missing = [n for n in design.NAMES if n not in columns]
+    if missing:
+        raise ValueError(f"'{path}' lacks the design column(s) {', '.join(missing)}; a tunings CSV "
+                         f"names the parameters {', '.join(design.NAMES)} (scaled units: kN/m, "
+                         "kN.s/m, m/s), one tuning per row")
+    if table.empty:
+        raise ValueError(f"'{path}' has a header but no tuning rows")
+    values = table[[columns[n] for n in design.NAMES]].apply(pd.to_numeric, errors="coerce")
+    values.columns = list(design.NAMES)
+    bad = values.isna().any(axis=1)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        blank = [n for n in design.NAMES if pd.isna(values.iloc[row][n])]
+        raise ValueError(f"'{path}' row {row}: no number for {', '.join(blank)}")
+    if "label" in table.columns:
+        labels = table["label"].astype(str)
+    elif "run_id" in table.columns:
+        labels = table["run_id"].astype(str)
+    else:
+        labels = pd.Series([f"{path.stem} row {i}" for i in range(len(table))], index=table.index)
+    out = pd.DataFrame({
+        "label": labels, "source": path.stem,
+        "run_id": table["run_id"].astype(str) if "run_id" in table.columns else "",
+        "optimizer": table["optimizer"].astype(str) if "optimizer" in table.columns else "",
+        "w_gf": _first(table, ("w_gf",)), "w_rc": _first(table, ("w_rc",)),
+        "saved_score": _first(table, _SCORE_NAMES),
+        "saved_ground_following": _first(table, _GF_NAMES),
+        "saved_ride_comfort": _first(table, _RC_NAMES),
+    })
+    for name in design.NAMES:
+        out[name] = values[name].to_numpy(dtype=float)
+    return out[TUNING_COLUMNS]
+
+
+def load_tunings(inputs, all_runs: bool = False) -> pd.DataFrame:
+    """The tunings of the inputs, one row each, with the columns of TUNING_COLUMNS.
+
+    A study directory gives the best run of each weighting from its runs.csv, labelled
+    '<study name>: <optimizer> [w_gf, w_rc]' (every run with ``all_runs``, labelled
+    '<study name>: <run_id>'). A CSV file gives each of its rows, labelled by its 'label'
+    or 'run_id' column, else '<file stem> row N' (N from 0). Labels are made unique."""
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]
+    inputs = list(inputs)
+    if not inputs:
+        raise ValueError("nothing to compare: give one or more study directories or tunings CSV files")
+    frames = []
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            frames.append(_from_study(path, all_runs))
+        elif path.is_file():
+            frames.append(_from_csv(path))
+        else:
+            raise FileNotFoundError(f"'{item}': no such study directory or CSV file")
+    table = pd.concat(frames, ignore_index=True)
+    seen: dict[str, int] = {}
+    labels = []
+    for label in table["label"]:
+        seen[label] = seen.get(label, 0) + 1
+        labels.append(label if seen[label] == 1 else f"{label} #{seen[label]}")
+    table["label"] = labels
+    return table
+
+
+# --------------------------------------------------------------------------- scoring
+
+def static_in_worker(x):
+    """Runs in a pool worker: the FMU's static equilibrium outputs of x (None if unphysical)."""
+    if design.unphysical_reason(x):
+        return None
+    return evaluation._worker_evaluator.static_outputs(x)
+
+
+def _study_notes(inputs, settings: EvaluationSettings, rescore_seeds) -> list[str]:
+    """Warn where a study's saved scores are not comparable with the rescoring."""
+    notes = []
+    for item in inputs:
+        path = Path(item)
+        if not (path / "config.toml").is_file():
+            continue
+        try:
+            config = tomllib.loads((path / "config.toml").read_text())
+        except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+            continue
+        name = _study_name(path)
+        model = config.get("model", {}) if isinstance(config.get("model"), dict) else {}
+        defaults = dataclasses.asdict(settings.model)
+        different = [f"{k} = {v:g} (here {defaults[k]:g})" for k, v in model.items()
+                     if k in defaults and isinstance(v, (int, float)) and float(v) != defaults[k]]
+        if different:
+            notes.append(f"study {name} used other model constants: {', '.join(different)}; its saved "
+                         "scores are not directly comparable with the rescored ones")
+        seeds = config.get("evaluation", {}).get("seeds") if isinstance(config.get("evaluation"), dict) \
+            else None
+        if rescore_seeds and isinstance(seeds, list):
+            shared = sorted(set(int(s) for s in seeds) & set(rescore_seeds))
+            if shared:
+                notes.append(f"study {name} was optimized on seed(s) {', '.join(map(str, shared))}, "
+                             "which are among the rescoring seeds: those are not fresh terrain")
+    return notes
+
+
+def _study_settings(directory: Path) -> EvaluationSettings | None:
+    """The evaluation settings a study ran with, from its config.toml (None if unreadable)."""
+    from . import config
+    try:
+        with open(directory / "config.toml", "rb") as handle:
+            return config.settings_of(config.resolve(tomllib.load(handle)))
+    except (OSError, tomllib.TOMLDecodeError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _settings_for(inputs, notes: list[str]) -> EvaluationSettings:
+    """The first study's settings (model, solver, terrain); the defaults if no study has a
+    readable config.toml. Studies whose settings differ from it are noted."""
+    chosen, chosen_name = None, None
+    for item in inputs:
+        path = Path(item)
+        if not path.is_dir():
+            continue
+        found = _study_settings(path)
+        if found is None:
+            if (path / "config.toml").is_file():
+                notes.append(f"the config.toml of {_study_name(path)} could not be read: its settings "
+                             "were not used")
+            continue
+        if chosen is None:
+            chosen, chosen_name = found, _study_name(path)
+        elif dataclasses.replace(found, seeds=chosen.seeds).fingerprint() != chosen.fingerprint():
+            notes.append(f"study {_study_name(path)} has other model, solver or terrain settings than "
+                         f"{chosen_name}; everything here is computed with {chosen_name}'s")
+    if chosen is None:
+        return EvaluationSettings()
+    notes.append(f"model, solver and terrain settings: those of study {chosen_name}")
+    return chosen
+
+
+def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None, all_runs=False,
+                settings: EvaluationSettings | None = None) -> CompareResult:
+    """Compare the tunings of ``inputs`` and write comparison.csv/.md/.png into ``out_dir``.
+
+    Every tuning gets its rider summary (sag and static tire compression from the FMU's
+    static equilibrium, damping ratios). With ``rescore_seeds`` (e.g. ``range(101, 121)``)
+    it is also scored on those terrain seeds: ground following, ride comfort, penalty, the
+    score for its own weighting and the change against its saved score. ``settings`` gives
+    the model, solver and terrain (its seeds are replaced by ``rescore_seeds``); by default
+    those of the first study input with a config.toml, else EvaluationSettings(). Points are scored in guarded worker processes
+    (``workers``: default one per core, at most one per tuning); terrain tables go to
+    ``out_dir/terrain``."""
+    from .workers import WorkerLost
+    tunings = load_tunings(inputs, all_runs)
+    inputs = [inputs] if isinstance(inputs, (str, os.PathLike)) else list(inputs)
+    notes: list[str] = []
+    if settings is None:
+        settings = _settings_for(inputs, notes)
+    if rescore_seeds is not None:
+        rescore_seeds = tuple(int(s) for s in rescore_seeds)
+        if not rescore_seeds:
+            raise ValueError("rescore_seeds is empty: give the terrain seeds to rescore on, e.g. 101-120")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scoring = dataclasses.replace(settings, seeds=rescore_seeds or settings.seeds[:1])
+    points = [tunings.loc[i, list(design.NAMES)].to_numpy(dtype=float) for i in tunings.index]
+    workers = max(1, min(len(points), workers or os.cpu_count() or 1))
+
+    with evaluation.make_pool(scoring, out_dir / "terrain", fmu_path, workers) as pool:
+        static_futures = [pool.submit(static_in_worker, x) for x in points]
+        rescored = evaluation.evaluate_points(pool, points) if rescore_seeds else None
+        statics = []
+        for future in static_futures:
+            try:
+                statics.append(future.result())
+            except (WorkerLost, RuntimeError):
+                statics.append(None)
+
+    m1 = settings.model.m1
+    table = tunings.copy()
+    summaries = []
+    for x, static in zip(points, statics):
+        zetas = {f"zeta_{k[2:]}": v for k, v in design.damping_ratios(x, m1).items()} \
+            if x[0] > 0 else {f"zeta_{k[2:]}": math.nan for k in design.DAMPING_NAMES}
+        if static is not None:
+            summaries.append({**rider.static_summary(x, static, m1), **zetas})
+        else:
+            summaries.append({"sag_percent": math.nan, "tire_compression_percent": math.nan, **zetas})
+    for column in RIDER_COLUMNS:
+        table[column] = [s[column] for s in summaries]
+
+    if rescored is not None:
+        rows = []
+        for (_, tuning), point in zip(tunings.iterrows(), rescored):
+            weighted = not (pd.isna(tuning["w_gf"]) or pd.isna(tuning["w_rc"]))
+            score = point.score((tuning["w_gf"], tuning["w_rc"])) if weighted else math.nan
+            saved = tuning["saved_score"]
+            change = score - saved if weighted and pd.notna(saved) and math.isfinite(saved) \
+                and math.isfinite(score) else math.nan
+            rows.append({
+                "rescored_ground_following": point.ground_following,
+                "rescored_ride_comfort": point.ride_comfort,
+                "rescored_penalty": point.penalty, "rescored_score": score, "score_change": change,
+                "score_change_percent": 100.0 * change / saved if pd.notna(change) and saved != 0
+                else math.nan,
+                "rescored_failed": bool(point.failed), "rescored_reason": point.reason,
+            })
+        for column in RESCORE_COLUMNS:
+            table[column] = [r[column] for r in rows]
+
+    notes += _study_notes(inputs, settings, rescore_seeds)
+    if any(s is None for s in statics):
+        lost = [label for label, s in zip(table["label"], statics) if s is None]
+        notes.append("no static equilibrium (unphysical design or a failed FMU call) for: " + ", ".join(lost))
+    result = CompareResult(table, [], out_dir, rescore_seeds, scoring, notes)
+    table.to_csv(out_dir / "comparison.csv", index=False)
+    result.paths.append(out_dir / "comparison.csv")
+    (out_dir / "comparison.md").write_text(_markdown(result), encoding="utf-8")
+    result.paths.append(out_dir / "comparison.md")
+    result.paths.append(plot_comparison(result, out_dir / "comparison.png"))
+    return result
+
+
+# --------------------------------------------------------------------------- output
+
+def _num(value, digits: int = 4) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)) or pd.isna(value):
+        return "n/a"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    value = float(value)
+    if math.isinf(value):
+        return "(unstable)" if value > 0 else "-inf"
+    return f"{value:.{digits}g}"
+
+
+def _weighting(row) -> str:
+    if pd.isna(row["w_gf"]) or pd.isna(row["w_rc"]):
+        return "n/a"
+    return weighting_text(row["w_gf"], row["w_rc"])
+
+
+def _seeds_text(seeds) -> str:
+    seeds = list(seeds)
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
+def _score_rows(result: CompareResult):
+    header = ["Tuning", "Weighting", "Saved score"]
+    rescored = result.rescore_seeds is not None
+    if rescored:
+        header += ["GF (rescored)", "RC [m/s^2] (rescored)", "Penalty", "Rescored score", "Change"]
+    rows = []
+    for _, row in result.table.iterrows():
+        cells = [row["label"], _weighting(row), _num(row["saved_score"])]
+        if rescored:
+            change = row["score_change"]
+            change_text = "n/a" if pd.isna(change) else \
+                f"{change:+.4g}" + ("" if pd.isna(row["score_change_percent"])
+                                   else f" ({row['score_change_percent']:+.1f} %)")
+            cells += [_num(row["rescored_ground_following"]), _num(row["rescored_ride_comfort"]),
+                      _num(row["rescored_penalty"]), _num(row["rescored_score"]), change_text]
+        rows.append(cells)
+    return header, rows
+
+
+def _parameter_rows(result: CompareResult):
+    header = ["Tuning"] + [f"{p.name} [{p.unit}]" for p in design.PARAMETERS]
+    rows = [[row["label"]] + [_num(row[n], 6) for n in design.NAMES] for _, row in result.table.iterrows()]
+    rows.append(["(paper's default)"] + [_num(v, 6) for v in design.DEFAULT])
+    return header, rows
+
+
+def _rider_rows(result: CompareResult):
+    header = ["Tuning", "Sag [% travel]", "Tire compression [%]", "zeta RH", "zeta RL", "zeta CL", "zeta CH"]
+    rows = []
+    for _, row in result.table.iterrows():
+        zetas = []
+        for key in ("zeta_RH", "zeta_RL", "zeta_CL", "zeta_CH"):
+            zeta = row[key]
+            text = _num(zeta, 3)
+            if pd.notna(zeta) and not 0.2 < zeta < 1.0:
+                text += " !"
+            zetas.append(text)
+        rows.append([row["label"], _num(row["sag_percent"], 3), _num(row["tire_compression_percent"], 3),
+                     *zetas])
+    return header, rows
+
+
+def _explanations(result: CompareResult) -> list[str]:
+    lines = ["Saved score: the score the study recorded for the tuning, on the study's terrain seeds "
+             "(the seeds its optimizers minimized over)."]
+    if result.rescore_seeds is not None:
+        lines.append(f"Rescored: the same tuning on terrain seeds {_seeds_text(result.rescore_seeds)} "
+                     f"({len(result.rescore_seeds)} seeds, mean over them). Change = rescored - saved: a "
+                     "tuning that was fitted to the study's seeds rather than to rough ground in general "
+                     "gets markedly worse on fresh seeds. Some change is expected from the terrain alone.")
+    lines.append("Sag: static compression of the suspension under the frame mass, in % of the travel; "
+                 "tire compression: static compression of the tire, in % of its unloaded height.")
+    lines.append("zeta: damping ratio b / (2 sqrt(m1 k1)) of each damping coefficient; ! marks a ratio "
+                 "outside the constraint 0.2 < zeta < 1 (penalized in the score).")
+    return lines
+
+
+def _markdown(result: CompareResult) -> str:
+    parts = [f"# Comparison of {len(result.table)} tunings", ""]
+    sources = ", ".join(dict.fromkeys(result.table["source"]))
+    parts.append(f"Sources: {sources}.")
+    parts.append("")
+    for title, (header, rows) in (("Scores", _score_rows(result)),
+                                  ("Design parameters", _parameter_rows(result)),
+                                  ("On the bike", _rider_rows(result))):
+        align = ["l"] + ["r"] * (len(header) - 1)
+        if title == "Scores":
+            align[1] = "l"
+        parts += [f"## {title}", "", markdown_table(header, rows, align), ""]
+    parts += ["## Reading the tables", ""] + [f"- {line}" for line in _explanations(result)]
+    if result.notes:
+        parts += ["", "## Notes", ""] + [f"- {n}" for n in result.notes]
+    parts += ["", "Figure: [comparison.png](comparison.png)", ""]
+    return "\n".join(parts)
+
+
+def format_comparison(result: CompareResult) -> str:
+    """The comparison's tables as plain text for a terminal."""
+    def text_table(header, rows):
+        widths = [max(len(str(c)) for c in column) for column in zip(header, *rows)]
+        line = lambda cells: "  ".join(str(c).ljust(w) if i == 0 else str(c).rjust(w)
+                                       for i, (c, w) in enumerate(zip(cells, widths)))
+        return "\n".join([line(header), "  ".join("-" * w for w in widths), *map(line, rows)])
+
+    count = len(result.table)
+    head = f"{count} tuning{'s' if count != 1 else ''}"
+    if result.rescore_seeds is not None:
+        head += (f", rescored on terrain seeds {_seeds_text(result.rescore_seeds)} "
+                 f"({len(result.rescore_seeds)} seeds the optimizers did not see)")
+    blocks = [head, ""]
+    for title, rows in (("Scores", _score_rows(result)), ("Design parameters", _parameter_rows(result)),
+                        ("On the bike", _rider_rows(result))):
+        blocks += [f"{title}:", text_table(*rows), ""]
+    blocks += [f"note: {n}" for n in result.notes]
+    blocks.append("written: " + ", ".join(str(p) for p in result.paths))
+    return "\n".join(blocks)
+
+
+def _score_panel(ax, labels, saved, rescored, seeds_text, title) -> None:
+    """Saved (open) and rescored (filled) score of some tunings of one weighting."""
+    y = np.arange(len(labels))
+    values = np.concatenate([saved] + ([rescored] if rescored is not None else []))
+    finite = values[np.isfinite(values)]
+    if rescored is not None:
+        for yi, a, b in zip(y, saved, rescored):
+            if np.isfinite(a) and np.isfinite(b):
+                ax.annotate("", xy=(b, yi), xytext=(a, yi),
+                            arrowprops=dict(arrowstyle="->", color="0.45", lw=1.0, shrinkA=5, shrinkB=5))
+    ax.plot(np.where(np.isfinite(saved), saved, np.nan), y, "o", ms=8, mfc="white", mec="#08519c",
+            mew=1.6, ls="none", label="saved (the study's seeds)")
+    if rescored is not None:
+        ax.plot(np.where(np.isfinite(rescored), rescored, np.nan), y, "o", ms=8, color="#08519c",
+                ls="none", label=f"rescored (seeds {seeds_text})")
+    if finite.size:
+        low, high = float(finite.min()), float(finite.max())
+        pad = 0.15 * (high - low) if high > low else 0.1 * max(abs(high), 1e-12)
+        ax.set_xlim(low - pad, high + pad)
+    shown = rescored if rescored is not None else saved
+    for yi, value, other in zip(y, shown, saved):
+        if np.isnan(value):
+            text = "not scored"
+        elif np.isinf(value):
+            text = "unstable"
+        else:
+            text = f"{value:.4g}"
+            if rescored is not None and np.isfinite(other) and other != 0:
+                text += f" ({100 * (value - other) / other:+.1f} %)"
+        anchor = value if np.isfinite(value) else (other if np.isfinite(other) else np.nan)
+        if np.isnan(anchor):
+            ax.text(0.5, yi, text, transform=ax.get_yaxis_transform(), ha="center", va="center",
+                    fontsize="x-small", color="0.3")
+        else:
+            ax.annotate(text, xy=(anchor, yi), xytext=(0, 7), textcoords="offset points",
+                        ha="center", va="bottom", fontsize="x-small", color="0.2")
+    ax.set_yticks(y, labels, fontsize="small")
+    ax.set_ylim(len(labels) - 0.4, -0.8)
+    ax.set_title(title, loc="left", fontsize="small")
+    ax.grid(True, axis="x", alpha=0.3)
+
+
+def plot_comparison(result: CompareResult, path) -> Path:
+    """(a) saved and rescored score of each tuning, one panel per weighting (scores of
+    different weightings do not share a scale); (b) the design parameters divided by the
+    paper's default, one line per tuning."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    table = result.table.reset_index(drop=True)
+    n = len(table)
+    labels = list(table["label"])
+    groups: dict[str, list[int]] = {}
+    for i, row in table.iterrows():
+        groups.setdefault(_weighting(row), []).append(i)
+    fig = Figure(figsize=(13.0, max(4.6, 1.6 + 0.5 * n + 0.5 * len(groups))), dpi=120,
+                 layout="constrained")
+    FigureCanvasAgg(fig)
+    left, right = fig.subfigures(1, 2, width_ratios=[1.0, 1.2])
+    axes = np.atleast_1d(left.subplots(len(groups), 1, squeeze=False,
+                                       gridspec_kw={"height_ratios": [len(v) + 0.8 for v in groups.values()]})[:, 0])
+    rescoring = result.rescore_seeds is not None
+    seeds_text = _seeds_text(result.rescore_seeds) if rescoring else ""
+    saved_all = pd.to_numeric(table["saved_score"], errors="coerce").to_numpy(dtype=float)
+    rescored_all = table["rescored_score"].to_numpy(dtype=float) if rescoring else None
+    for ax, (weighting, rows) in zip(axes, groups.items()):
+        _score_panel(ax, [labels[i] for i in rows], saved_all[rows],
+                     rescored_all[rows] if rescoring else None, seeds_text,
+                     f"weights [GF, RC] = {weighting}" if weighting != "n/a" else "no weighting known")
+    axes[-1].set_xlabel("Score (lower is better) [-]")
+    handles, names = axes[0].get_legend_handles_labels()
+    left.legend(handles, names, loc="outside lower center", ncols=2, fontsize="x-small")
+    left.suptitle("(a) score: saved and rescored" if rescoring else "(a) saved score", x=0.02,
+                  ha="left", fontsize="medium")
+
+    ax_p = right.subplots()
+    palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+               "#7f7f7f", "#bcbd22", "#17becf"]
+    positions = np.arange(len(design.NAMES))
+    ratios = table[list(design.NAMES)].to_numpy(dtype=float) / design.DEFAULT
+    for i, (label, ratio) in enumerate(zip(labels, ratios)):
+        shown = np.where(ratio > 0, ratio, np.nan)
+        ax_p.plot(positions, shown, "o-", color=palette[i % len(palette)], lw=1.3, ms=4, label=label)
+    ax_p.axhline(1.0, color="0.3", lw=1.0, ls="--", label="paper's default")
+    positive = ratios[ratios > 0]
+    if positive.size and positive.max() / positive.min() > 20:
+        ax_p.set_yscale("log")
+    ax_p.set_xticks(positions, [f"{p.name}\n({p.default:g} {p.unit})" for p in design.PARAMETERS],
+                    fontsize="x-small")
+    ax_p.set_ylabel("Parameter / paper's default [-]")
+    ax_p.set_title("(b) design parameters relative to the paper's default", loc="left", fontsize="medium")
+    ax_p.grid(True, alpha=0.3)
+    ax_p.legend(loc="best", fontsize="x-small")
+    fig.suptitle("Tunings compared")
+    path = Path(path)
+    try:
+        fig.savefig(path, dpi=120, format="png")
+    finally:
+        fig.clear()
+    return path
