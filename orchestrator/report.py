@@ -31,6 +31,8 @@ import pandas as pd
 from scipy import stats
 
 from . import design
+from .config import PAPER_ORDER
+from .results import EVALUATION_COLUMNS, RUN_COLUMNS
 
 __all__ = [
     "ALPHA",
@@ -51,17 +53,11 @@ __all__ = [
     "write_reports",
 ]
 
-OPTIMIZER_ORDER = ("ccd", "gps", "nms", "asa", "cma", "pso", "firefly")
+OPTIMIZER_ORDER = PAPER_ORDER
 DISPLAY_NAMES = {"ccd": "CCD", "gps": "GPS", "nms": "NMS", "asa": "ASA", "cma": "CMA",
                  "pso": "PSO", "firefly": "Firefly"}
 ALPHA = 0.05          # significance level of the tests in Table 1
 
-EVALUATION_COLUMNS = ("run_id", "optimizer", "w_gf", "w_rc", "trial", "seed", "call", "batch",
-                      *design.NAMES, "ground_following", "ride_comfort", "penalty", "score",
-                      "failed", "failed_seeds", "reason", "cached", "wall_time")
-RUN_COLUMNS = ("run_id", "optimizer", "w_gf", "w_rc", "trial", "seed", "best_score", "best_call",
-               *design.NAMES, "best_ground_following", "best_ride_comfort", "calls",
-               "distinct_points", "simulated_points", "failed_calls", "wall_time")
 # Columns without which nothing can be reported.
 _ESSENTIAL = ("run_id", "optimizer", "w_gf", "w_rc", "trial", "call", "score", *design.NAMES)
 UNITS = {p.name: p.unit for p in design.PARAMETERS}
