@@ -145,6 +145,16 @@ class Evaluator:
         s = settings
         self._constants = {**asdict(s.model), "abs_tol": s.solver.abs_tol}
         self._integers = {"start_mode": START_MODES[s.start_mode], "max_steps": s.solver.max_steps}
+        self._check_tables()
+
+    def _check_tables(self) -> None:
+        """Start every seed's instance once, so a table the FMU cannot read stops the
+        evaluator here, with the FMU's message, instead of failing every point."""
+        for seed in self.settings.seeds:
+            try:
+                self.static_outputs(design.DEFAULT, seed)
+            except RuntimeError as error:
+                raise RuntimeError(f"the FMU cannot start on terrain seed {seed}: {error}") from None
 
     def instance(self, seed: int) -> FmuInstance:
         if seed not in self._instances:
@@ -161,9 +171,9 @@ class Evaluator:
         return self.instance(seed).run(reals or self._reals(x), self._integers, str(self.tables[seed]),
                                        self.settings.duration, self.settings.solver.rtol, trace_interval)
 
-    def static_outputs(self, x) -> dict[str, float]:
+    def static_outputs(self, x, seed: int | None = None) -> dict[str, float]:
         """The FMU's outputs at static equilibrium for design x (whatever the start mode)."""
-        seed = self.settings.seeds[0]
+        seed = self.settings.seeds[0] if seed is None else seed
         return self.instance(seed).initial_outputs(self._reals(x), {**self._integers, "start_mode": 0},
                                                    str(self.tables[seed]), self.settings.solver.rtol)
 

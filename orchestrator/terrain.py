@@ -92,7 +92,7 @@ def ensure_tables(seeds, spec: TerrainSpec, directory: str | Path) -> dict[int, 
 
     Files are written under a temporary name and renamed, so a reader in another
     process never sees half a table."""
-    folder = Path(directory) / spec_key(spec)
+    folder = Path(directory).resolve() / spec_key(spec)   # absolute: the FMU resolves relative names elsewhere
     paths = {}
     for seed in seeds:
         path = folder / f"seed_{seed:04d}.csv"

@@ -128,3 +128,19 @@ def test_traces_record_every_output_at_the_interval(evaluator):
     assert math.sqrt(trace["int_a1_sq"].iloc[-1] / 10.0) == pytest.approx(outcome.ride_comfort, rel=1e-12)
     scored = evaluator.run(design.DEFAULT, 1)
     assert scored.ride_comfort == pytest.approx(outcome.ride_comfort, rel=1e-3)
+
+
+def test_relative_terrain_folder_works_from_any_working_directory(fmu_path, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    ev = Evaluator(EvaluationSettings(seeds=(1,)), "relative/terrain", fmu_path)
+    point = ev.evaluate(design.DEFAULT)
+    ev.close()
+    assert not point.failed, point.reason
+
+
+def test_an_unreadable_terrain_table_stops_the_evaluator_at_once(fmu_path, tmp_path):
+    settings = EvaluationSettings(seeds=(1, 2))
+    tables = terrain.ensure_tables(settings.seeds, settings.terrain, tmp_path)
+    tables[2].write_text("time,y_ground\n0,0\n0.001,broken\n0.002,0\n")
+    with pytest.raises(RuntimeError, match="terrain seed 2: .*line 3"):
+        Evaluator(settings, tmp_path, fmu_path)

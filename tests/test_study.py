@@ -27,9 +27,9 @@ seeds = [1, 2]
 """
 
 
-def write_config(tmp_path, fmu_path, name="small", budget=30):
+def write_config(tmp_path, fmu_path, name="small", budget=30, out=None):
     path = tmp_path / f"{name}.toml"
-    path.write_text(SMALL.format(name=name, out=tmp_path / "results", budget=budget, fmu=fmu_path))
+    path.write_text(SMALL.format(name=name, out=out or tmp_path / "results", budget=budget, fmu=fmu_path))
     return path
 
 
@@ -104,8 +104,10 @@ def test_existing_study_is_not_overwritten(small_study, fmu_path):
 
 
 def test_one_and_two_workers_give_identical_results(small_study, fmu_path, tmp_path):
+    """Also run from another working directory with a relative output folder."""
     directory, _ = small_study
-    result = cli("run", "--config", write_config(tmp_path, fmu_path, name="one"), "--workers", "1")
+    result = cli("run", "--config", write_config(tmp_path, fmu_path, name="one", out="results"),
+                 "--workers", "1", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert comparable(tmp_path / "results" / "one" / "evaluations.csv").equals(
         comparable(directory / "evaluations.csv"))
