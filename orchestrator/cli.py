@@ -79,7 +79,7 @@ QUICK = {"study.budget": 60, "study.name": "quick", "evaluation.seeds": [1, 2, 3
 
 
 def command_run(args) -> int:
-    from . import config, evaluation
+    from . import config
     from .study import Study
     if args.resume:
         if args.config or args.quick or args.budget or args.name or args.trials:
@@ -96,13 +96,26 @@ def command_run(args) -> int:
         study = Study.create(resolved, Path(resolved["study"]["output_dir"]) / resolved["study"]["name"])
     s = study.config["study"]
     workers = args.workers if args.workers is not None else (s["workers"] or None)
+    scheduler = args.scheduler if args.scheduler is not None else s["scheduler"]
+    where = f"on Dask ({scheduler})" if scheduler else f"on {workers or 'all'} local worker(s)"
     print(f"study {study.directory}: {len(study.specs)} runs x {s['budget']} calls, "
-          f"{len(study.settings.seeds)} terrain seeds", file=sys.stderr)
+          f"{len(study.settings.seeds)} terrain seeds, {where}", file=sys.stderr)
     started = time.perf_counter()
-    with evaluation.make_pool(study.settings, study.terrain_dir, s["fmu"] or None, workers) as pool:
-        study.run(pool, progress=False if args.no_progress else None)
+    with _executor(study, scheduler, workers) as executor:
+        study.run(executor, progress=False if args.no_progress else None)
     print(f"finished in {time.perf_counter() - started:.1f} s; results in {study.directory}/", file=sys.stderr)
     return _report(study.directory)
+
+
+def _executor(study, scheduler: str, workers):
+    """The local guarded pool, or a Dask cluster: the study cannot tell them apart."""
+    from . import evaluation
+    fmu = study.config["study"]["fmu"] or None
+    if scheduler:
+        from .cluster import dask_executor, parse_scheduler
+        parse_scheduler(scheduler)
+        return dask_executor(scheduler, study.settings, study.terrain_dir, fmu)
+    return evaluation.make_pool(study.settings, study.terrain_dir, fmu, workers)
 
 
 def _report(directory: Path) -> int:
@@ -162,6 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--name", help="study name: results go to <output_dir>/<name>/")
     run.add_argument("--out", help="output folder for studies (study.output_dir, default results)")
     run.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    run.add_argument("--scheduler", help="score on Dask: tcp://HOST:PORT, or local:N for a LocalCluster "
+                                         "of N workers (needs `pip install -e '.[dask]'`)")
     run.add_argument("--resume", metavar="DIR", help="continue the killed study in DIR")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
     run.set_defaults(run=command_run)

@@ -75,6 +75,18 @@ def choice(options):
     return check
 
 
+def scheduler(key, value):
+    """'' (the local pool), 'local:N' (a Dask LocalCluster) or a Dask scheduler address."""
+    text(key, value)
+    if value:
+        from .cluster import parse_scheduler
+        try:
+            parse_scheduler(value)
+        except ValueError as error:
+            raise ConfigError(f"{key}: {error}") from None
+    return value
+
+
 def seeds(key, value):
     """A list of seed integers, or a string range '1-20' / '1,4,9-12'."""
     if isinstance(value, str):
@@ -135,6 +147,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
         "trials": (1, count(1)),
         "seed": (0, count(0)),
         "workers": (0, count(0)),
+        "scheduler": ("", scheduler),
         "fmu": ("", text),
         "weightings": (PAPER_WEIGHTINGS, weightings),
         "optimizers": (list(PAPER_ORDER), optimizer_list),
