@@ -74,9 +74,7 @@ def make_plugin(settings: EvaluationSettings, terrain_dir, fmu_path=None):
             evaluation.start_worker(settings, self.directory / "terrain", fmu)
 
         def teardown(self, worker):
-            if evaluation._worker_evaluator is not None:
-                evaluation._worker_evaluator.close()
-                evaluation._worker_evaluator = None
+            evaluation.stop_worker()
             shutil.rmtree(self.directory, ignore_errors=True)
 
     return EvaluatorPlugin()

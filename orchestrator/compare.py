@@ -219,7 +219,7 @@ def static_in_worker(x):
     """Runs in a pool worker: the FMU's static equilibrium outputs of x (None if unphysical)."""
     if design.unphysical_reason(x):
         return None
-    return evaluation._worker_evaluator.static_outputs(x)
+    return evaluation.worker_evaluator().static_outputs(x)
 
 
 def _study_notes(inputs, settings: EvaluationSettings, rescore_seeds) -> list[str]:

@@ -242,8 +242,7 @@ def _check_consistency(c: dict):
     if c["constraints"]["zeta_min"] >= c["constraints"]["zeta_max"]:
         raise ConfigError("constraints.zeta_min must be below constraints.zeta_max")
     try:
-        _ = settings_of(c).terrain.decimation
-        settings_of(c)
+        _ = settings_of(c).terrain.decimation     # builds (and so checks) the evaluation settings
     except ValueError as error:
         raise ConfigError(str(error)) from None
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import design, terrain
-from .fmu import FmuInstance, QuarterBikeFmu, RunOutcome
+from .fmu import FmuInstance, QuarterBikeFmu, RunOutcome, locate_fmu
 
 START_MODES = {"equilibrium": 0, "unloaded": 1}
 
@@ -219,18 +219,33 @@ def start_worker(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path
     _worker_evaluator = Evaluator(settings, terrain_dir, fmu_path)
 
 
+def worker_evaluator() -> Evaluator:
+    """This worker process's evaluator (made by start_worker)."""
+    if _worker_evaluator is None:
+        raise RuntimeError("this process is not an evaluation worker: start_worker was not run")
+    return _worker_evaluator
+
+
+def stop_worker() -> None:
+    global _worker_evaluator
+    if _worker_evaluator is not None:
+        _worker_evaluator.close()
+        _worker_evaluator = None
+
+
 def evaluate_in_worker(x) -> PointResult:
-    return _worker_evaluator.evaluate(x)
+    return worker_evaluator().evaluate(x)
 
 
 def trace_in_worker(x, seed: int, interval: float):
     """The trace of design x on one seed (a DataFrame), recorded in a worker."""
-    return _worker_evaluator.run(x, seed, interval).trace
+    return worker_evaluator().run(x, seed, interval).trace
 
 
 def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None, workers=None):
     """A guarded pool of evaluators; a point may take run_time_limit per seed."""
     from .workers import GuardedPool
+    fmu_path = str(locate_fmu(fmu_path))        # built here if missing, once, not by every worker
     terrain.ensure_tables(settings.seeds, settings.terrain, terrain_dir)  # once, before the workers
     return GuardedPool(workers, start_worker, (settings, str(terrain_dir), fmu_path),
                        task_timeout=settings.solver.run_time_limit * len(settings.seeds))

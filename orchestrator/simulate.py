@@ -24,7 +24,7 @@ class SimulationReport:
 
 def simulate_in_worker(x, trace_seeds, trace_interval) -> SimulationReport:
     """Runs inside a pool worker (its evaluator is loaded): score, then trace."""
-    evaluator = evaluation._worker_evaluator
+    evaluator = evaluation.worker_evaluator()
     point = evaluator.evaluate(x)
     if design.unphysical_reason(x):
         return SimulationReport(point, {}, {}, {})
