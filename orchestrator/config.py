@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 from . import design, terrain
 from .evaluation import START_MODES, EvaluationSettings, ModelConstants, SolverSettings, parse_seed_list
-from .optimizers import ALGORITHMS, check_hyperparameters, default_hyperparameters
+from .optimizers import check_hyperparameters, default_hyperparameters
 
 PAPER_ORDER = ("ccd", "gps", "nms", "asa", "cma", "pso", "firefly")
 PAPER_WEIGHTINGS = [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]

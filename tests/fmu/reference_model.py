@@ -2,7 +2,6 @@
 in numpy/scipy, for verifying the FMU. It shares no code with the C model."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -136,7 +136,7 @@ def test_accumulators_do_not_depend_on_the_communication_step(unzipped, terrain_
 def test_input_with_derivatives_equals_the_table(instance, terrain_csv):
     """Driving y_ground with values and slopes at the table's points reproduces the table path."""
     path, time, height = terrain_csv
-    t_end, n = 1.0, 1000
+    n = 1000                                     # the first second, at the table's 1 ms points
     by_table = instance()
     assert by_table.start(rtol=1e-8, terrain_file=str(path)) == 0
     by_input = instance()
