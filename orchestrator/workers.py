@@ -130,6 +130,11 @@ class GuardedPool(Executor):
         if wait:
             self._thread.join()
 
+    def __exit__(self, exc_type, exc, traceback):
+        # Leaving on an error (Ctrl-C, a failed study): drop the queue, finish what runs.
+        self.shutdown(wait=True, cancel_futures=exc_type is not None)
+        return False
+
     # ---- the dispatcher thread ---------------------------------------------------------
 
     def _dispatch(self):
