@@ -17,21 +17,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import cluster, config, evaluation  # noqa: E402
-from orchestrator.study import Study  # noqa: E402
+from orchestrator import cluster, evaluation  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "bench"))
+from study import local_pool, run_study  # noqa: E402
 
 
 def empty_task(x):
     return x
-
-
-def time_study(directory: Path, budget: int, executor_factory) -> dict:
-    study = Study.create(config.load(None, {"study.budget": budget}), directory)
-    with executor_factory(study) as executor:
-        started = time.perf_counter()
-        runs = study.run(executor, progress=False)
-        wall = time.perf_counter() - started
-    return {"wall": wall, "simulated": sum(r["simulated_points"] for r in runs)}
 
 
 def per_task_cost(executor, tasks: int) -> float:
@@ -50,15 +43,16 @@ def main():
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
-        pool = lambda s: evaluation.make_pool(s.settings, s.terrain_dir, None, 2)  # noqa: E731
         dask = lambda s: cluster.dask_executor("local:2", s.settings, s.terrain_dir)  # noqa: E731
-        local = time_study(scratch / "pool", args.budget, pool)
-        remote = time_study(scratch / "dask", args.budget, dask)
+        local = run_study(scratch / "pool", args.budget, 2, local_pool(2))
+        remote = run_study(scratch / "dask", args.budget, 2, dask)
         settings = evaluation.EvaluationSettings(seeds=(1,))
         with evaluation.make_pool(settings, scratch / "t", None, 2) as executor:
             pool_cost = per_task_cost(executor, args.tasks)
         with cluster.dask_executor("local:2", settings, scratch / "t") as executor:
             dask_cost = per_task_cost(executor, args.tasks)
+    for r in (local, remote):           # the study itself, as before: without starting the executor
+        r["wall"] -= r["startup"]
     point = local["wall"] * 2 / local["simulated"]
     print(f"study, budget {args.budget}, {local['simulated']} simulated points, 2 workers each:")
     print(f"  local pool         {local['wall']:6.1f} s  {local['simulated'] / local['wall']:6.1f} points/s")

@@ -24,18 +24,22 @@ from orchestrator import config, design, evaluation  # noqa: E402
 from orchestrator.study import Study  # noqa: E402
 
 
-def run_study(directory: Path, budget: int, workers: int) -> dict:
-    resolved = config.load(None, {"study.budget": budget})
-    study = Study.create(resolved, directory)
+def local_pool(workers: int):
+    """An executor factory: the study's local pool of that many workers."""
+    return lambda study: evaluation.make_pool(study.settings, study.terrain_dir, None, workers)
+
+
+def run_study(directory: Path, budget: int, workers: int, executor_factory=None) -> dict:
+    """The paper's study with the given budget on executor_factory(study) (default: the local pool)."""
+    study = Study.create(config.load(None, {"study.budget": budget}), directory)
     started = time.perf_counter()
-    with evaluation.make_pool(study.settings, study.terrain_dir, None, workers) as pool:
-        pool_ready = time.perf_counter()
-        runs = study.run(pool, progress=False)
+    with (executor_factory or local_pool(workers))(study) as executor:
+        executor_ready = time.perf_counter()
+        runs = study.run(executor, progress=False)
     wall = time.perf_counter() - started
-    simulated = sum(r["simulated_points"] for r in runs)
-    busy = sum(r["wall_time"] for r in runs)
-    return {"wall": wall, "startup": pool_ready - started, "calls": sum(r["calls"] for r in runs),
-            "simulated": simulated, "busy": busy, "workers": workers}
+    return {"wall": wall, "startup": executor_ready - started, "calls": sum(r["calls"] for r in runs),
+            "simulated": sum(r["simulated_points"] for r in runs),
+            "busy": sum(r["wall_time"] for r in runs), "workers": workers}
 
 
 def per_point_time(directory: Path, repeats: int = 10) -> float:

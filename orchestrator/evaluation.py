@@ -11,6 +11,7 @@ simulated; a point whose run fails on any seed scores +inf, with the reason reco
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import time
@@ -92,15 +93,14 @@ class EvaluationSettings:
 
 
 @dataclass
-class SeedResult:
-    seed: int
-    ground_following: float
-    ride_comfort: float
-    failed: bool
-    reason: str
-    steps: int
-    rejected: int
-    wall_time: float
+class SeedResult(RunOutcome):
+    """One seed's run within a point's evaluation (its trace is not kept)."""
+    seed: int = 0
+
+    @classmethod
+    def of(cls, seed: int, outcome: RunOutcome) -> "SeedResult":
+        fields = {f.name: getattr(outcome, f.name) for f in dataclasses.fields(RunOutcome)}
+        return cls(**{**fields, "trace": None}, seed=seed)
 
 
 @dataclass
@@ -187,8 +187,7 @@ class Evaluator:
         results, reals = [], self._reals(x)
         for seed in self.settings.seeds:
             outcome = self.run(x, seed, reals=reals)
-            results.append(SeedResult(seed, outcome.ground_following, outcome.ride_comfort, outcome.failed,
-                                      outcome.reason, outcome.steps, outcome.rejected, outcome.wall_time))
+            results.append(SeedResult.of(seed, outcome))
             if outcome.failed:
                 break
         wall_time = time.perf_counter() - started

@@ -49,9 +49,13 @@ def run(x, settings: EvaluationSettings, out_dir: str | Path, trace_seeds, trace
     return report
 
 
+SEED_COLUMNS = ("seed", "ground_following", "ride_comfort", "failed", "reason", "steps", "rejected",
+                "wall_time", "time_reached")
+
+
 def seed_table(point: PointResult) -> pd.DataFrame:
-    return pd.DataFrame([dataclasses.asdict(s) for s in point.seeds],
-                        columns=[f.name for f in dataclasses.fields(evaluation.SeedResult)])
+    return pd.DataFrame([{c: getattr(s, c) for c in SEED_COLUMNS} for s in point.seeds],
+                        columns=list(SEED_COLUMNS))
 
 
 def summary_rows(report: SimulationReport) -> list[tuple[str, object]]:
