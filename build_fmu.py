@@ -273,7 +273,7 @@ def _platform() -> tuple[str, str]:
 def _write_zip(archive: Path, files: dict[str, bytes]) -> None:
     """A deterministic zip: sorted entries, fixed timestamps."""
     archive.parent.mkdir(parents=True, exist_ok=True)
-    temporary = archive.with_suffix(".fmu.partial")
+    temporary = archive.with_suffix(f".fmu.partial{os.getpid()}")  # concurrent builds never share it
     with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(files):
             entry = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))

@@ -6,6 +6,7 @@
 #define QUARTERBIKE_TERRAIN_TABLE_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 typedef void *(*AllocateZeroed)(size_t count, size_t size);  /* calloc-shaped */
 typedef void (*Release)(void *pointer);
@@ -14,6 +15,7 @@ typedef struct {
     size_t n;          /* rows, at least 2 */
     double *time;      /* strictly increasing, s */
     double *height;    /* m */
+    uint64_t checksum; /* of the parsed rows: identifies the table a saved FMU state belongs to */
 } TerrainTable;
 
 /* Parse the file at path. Returns 0 on success; otherwise fills message with the
