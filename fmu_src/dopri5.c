@@ -117,11 +117,15 @@ Dopri5Status dopri5_advance(Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, v
     int last_rejected = 0;
     while (s->t < t_end) {
         const double floor = 64.0 * DBL_EPSILON * fmax(fabs(s->t), 1.0);
-        if (s->h < floor) return DOPRI5_STEP_TOO_SMALL;
-        if (steps++ >= c->max_steps) return DOPRI5_TOO_MANY_STEPS;
-
+        /* A step carried over from a span shorter than the floor (a tiny doStep) is no sign
+         * of trouble: start this call at the floor. */
+        if (steps == 0 && s->h < floor) s->h = floor;
         /* Never step past t_end; land on it exactly when the rest is (nearly) one step. */
         const int reaches_end = s->t + s->h * (1.0 + 1e-9) >= t_end;
+        /* The floor stops steps that shrank short of the remaining span, not a tiny span. */
+        if (s->h < floor && !reaches_end) return DOPRI5_STEP_TOO_SMALL;
+        if (steps++ >= c->max_steps) return DOPRI5_TOO_MANY_STEPS;
+
         const double h = reaches_end ? t_end - s->t : s->h;
 
         double y_new[DOPRI5_MAX_DIM], f_new[DOPRI5_MAX_DIM];

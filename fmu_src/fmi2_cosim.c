@@ -11,33 +11,14 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmu_state.h"
 #include "guid.h"
+#include "resource_uri.h"
 #include "simulation.h"
 
 /* ---- Instance --------------------------------------------------------------------- */
 
-/* FMI 2.0 co-simulation states, as bits so that each function names the set it allows. */
-typedef enum {
-    PHASE_INSTANTIATED = 1 << 0,
-    PHASE_INITIALIZATION = 1 << 1,
-    PHASE_STEP_COMPLETE = 1 << 2,
-    PHASE_STEP_FAILED = 1 << 3,
-    PHASE_TERMINATED = 1 << 4,
-    PHASE_ERROR = 1 << 5
-} Phase;
-
-#define ANY_PHASE (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEP_COMPLETE | \
-                   PHASE_STEP_FAILED | PHASE_TERMINATED | PHASE_ERROR)
-#define AFTER_INSTANTIATION (ANY_PHASE & ~PHASE_INSTANTIATED)
-#define BEFORE_START (PHASE_INSTANTIATED | PHASE_INITIALIZATION)
-
-/* Everything fmi2GetFMUstate saves: plain data, so a copy is a snapshot. */
-typedef struct {
-    Phase phase;
-    Simulation sim;
-    double start_time;
-    int started;            /* sim holds the initial state for the current parameters */
-} Snapshot;
+/* Phases and the Snapshot that fmi2GetFMUstate saves are in fmu_state.h. */
 
 typedef enum { LOG_WARNING, LOG_DISCARD, LOG_ERROR, LOG_CATEGORIES } LogCategory;
 static const char *const category_names[LOG_CATEGORIES] = {
@@ -53,6 +34,7 @@ typedef struct {
 #include "variables.def"
     char *table_path;           /* resolved path of the loaded table, NULL if none */
     TerrainTable table;
+    TerrainFileStamp table_stamp; /* the file version table was parsed from */
     int warned_table_end;
 } Instance;
 
@@ -117,24 +99,6 @@ static int bad_phase(Instance *in, const char *function, int allowed)
             }                                                                            \
     } while (0)
 
-typedef enum { ANY, POSITIVE, NONNEGATIVE, NEGATIVE } Bound;
-
-static int within_bound(double value, Bound bound)
-{
-    switch (bound) {
-    case POSITIVE: return value > 0.0;
-    case NONNEGATIVE: return value >= 0.0;
-    case NEGATIVE: return value < 0.0;
-    default: return 1;
-    }
-}
-
-static const char *bound_text(Bound bound)
-{
-    static const char *const text[] = {"finite", "finite and > 0", "finite and >= 0", "finite and < 0"};
-    return text[bound];
-}
-
 static fmi2Status unknown_reference(Instance *in, const char *function, fmi2ValueReference vr)
 {
     log_message(in, fmi2Error, LOG_ERROR, "%s: value reference %u is not a variable of this type "
@@ -153,30 +117,32 @@ static int is_absolute_path(const char *path)
 #endif
 }
 
-/* Local path from a file URI (file:///a/b%20c, file:/a/b, file://localhost/a/b). */
-static char *path_from_uri(Instance *in, const char *uri)
+/* Set resource_dir from the resource location. A URI of another scheme (or none) leaves
+ * no resource directory, as relative terrain files then say; a malformed file URI is
+ * an error, since a wrongly decoded directory would fail later and less clearly. */
+static int set_resource_dir(Instance *in, const char *uri)
 {
-    if (!uri || strncmp(uri, "file:", 5) != 0) return NULL;
-    const char *p = uri + 5;
-    if (strncmp(p, "//localhost/", 12) == 0) p += 11;
-    else if (strncmp(p, "///", 3) == 0) p += 2;
-#ifdef _WIN32
-    if (p[0] == '/' && p[1] && p[2] == ':') p++;
-#endif
-    char *path = in->callbacks.allocateMemory(strlen(p) + 1, 1);
-    if (!path) return NULL;
-    size_t j = 0;
-    for (size_t i = 0; p[i]; i++) {
-        unsigned int byte;
-        if (p[i] == '%' && sscanf(p + i + 1, "%2x", &byte) == 1) {
-            path[j++] = (char)byte;
-            i += 2;
-        } else {
-            path[j++] = p[i];
-        }
+    switch (resource_uri_to_path(uri, in->callbacks.allocateMemory, &in->resource_dir)) {
+    case RESOURCE_URI_OK:
+    case RESOURCE_URI_NOT_FILE:
+        return 1;
+    case RESOURCE_URI_MALFORMED:
+        log_message(in, fmi2Error, LOG_ERROR, "fmi2Instantiate: resource location '%s' is not a "
+                    "valid file URI: each '%%' must be followed by two hex digits (not %%00); "
+                    "escape a literal '%%' as %%25", uri);
+        return 0;
+    default:
+        return 0;
     }
-    path[j] = '\0';
-    return path;
+}
+
+/* Whether path names the loaded table, unchanged on disk since it was parsed: one stat()
+ * per start, so the 20 runs of a design point parse the table once. */
+static int table_is_current(Instance *in, const char *path)
+{
+    TerrainFileStamp now;
+    return in->table_path && strcmp(in->table_path, path) == 0
+           && terrain_file_stamp(path, &now) == 0 && terrain_file_stamps_equal(&now, &in->table_stamp);
 }
 
 /* Load the table that terrain_file names, unless it is the one already loaded. */
@@ -198,15 +164,16 @@ static fmi2Status load_terrain(Instance *in)
     if (is_absolute_path(name)) snprintf(path, size, "%s", name);
     else snprintf(path, size, "%s/%s", in->resource_dir, name);
 
-    if (in->table_path && strcmp(in->table_path, path) == 0) {
+    if (table_is_current(in, path)) {
         release(in, path);
     } else {
         char problem[1024];
         terrain_table_free(&in->table, in->callbacks.freeMemory);
         release(in, in->table_path);
         in->table_path = NULL;
-        if (terrain_table_load(&in->table, path, in->callbacks.allocateMemory,
-                               in->callbacks.freeMemory, problem, sizeof problem)) {
+        if (terrain_table_load_stamped(&in->table, path, in->callbacks.allocateMemory,
+                                       in->callbacks.freeMemory, &in->table_stamp, problem,
+                                       sizeof problem)) {
             log_message(in, fmi2Error, LOG_ERROR, "%s", problem);
             release(in, path);
             in->s.sim.table = NULL;
@@ -275,8 +242,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     in->callbacks = *functions;
     for (int i = 0; i < LOG_CATEGORIES; i++) in->log_enabled[i] = loggingOn ? 1 : 0;
     in->name = copy_string(in, name);
-    in->resource_dir = path_from_uri(in, fmuResourceLocation);
-    if (!in->name || set_start_values(in) != fmi2OK) {
+    if (!in->name || !set_resource_dir(in, fmuResourceLocation) || set_start_values(in) != fmi2OK) {
         fmi2FreeInstance(in);
         return NULL;
     }
@@ -668,34 +634,58 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 }
 
 /* ---- FMU state --------------------------------------------------------------------- */
+/* The format and the checks are in fmu_state.c; here the state meets the instance. */
 
-/* Serialized form: a tag, the snapshot size, then the snapshot bytes (same build only). */
-static const char SNAPSHOT_TAG[8] = "QBSNAP1";
+static const TerrainTable *loaded_table(const Instance *in)
+{
+    return in->table_path ? &in->table : NULL;
+}
+
+static SavedState *new_state(Instance *in, const char *function)
+{
+    SavedState *saved = in->callbacks.allocateMemory(1, sizeof(SavedState));
+    if (!saved) log_message(in, fmi2Error, LOG_ERROR, "%s: out of memory", function);
+    return saved;
+}
+
+/* The host's pointer as a live state of this instance, or NULL (logged). */
+static SavedState *own_state(Instance *in, const char *function, fmi2FMUstate state)
+{
+    SavedState *saved = state;
+    if (saved->magic == FMU_STATE_MAGIC && saved->owner == in) return saved;
+    log_message(in, fmi2Error, LOG_ERROR, "%s: %s", function, saved->magic == FMU_STATE_MAGIC
+                ? "the FMU state belongs to another instance (serialize and deserialize it to move it)"
+                : "not a live FMU state of this instance (freed, or not made by it)");
+    return NULL;
+}
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
     const size_t nvr = 1;
     ENTER("fmi2GetFMUstate", ANY_PHASE, state);
-    Snapshot *copy = *state ? (Snapshot *)*state : in->callbacks.allocateMemory(1, sizeof(Snapshot));
-    if (!copy) return fmi2Error;
-    *copy = in->s;
-    *state = copy;
+    SavedState *saved = *state ? own_state(in, "fmi2GetFMUstate", *state) : new_state(in, "fmi2GetFMUstate");
+    if (!saved) return fmi2Error;
+    fmu_state_capture(saved, &in->s, in);
+    *state = saved;
     return fmi2OK;
 }
 
+/* Validated even though the FMU made it: the host holds the memory meanwhile. */
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
     const size_t nvr = 1;
     ENTER("fmi2SetFMUstate", ANY_PHASE, state);
-    const Snapshot *snapshot = state;
-    if (snapshot->sim.table && !in->table_path) {
-        log_message(in, fmi2Error, LOG_ERROR, "fmi2SetFMUstate: the state uses a terrain table "
-                    "but this instance has none loaded");
+    const SavedState *saved = own_state(in, "fmi2SetFMUstate", state);
+    if (!saved) return fmi2Error;
+    char problem[512];
+    if (fmu_state_validate(saved, problem, sizeof problem)
+        || fmu_state_table_matches(&saved->table, loaded_table(in), problem, sizeof problem)) {
+        log_message(in, fmi2Error, LOG_ERROR, "fmi2SetFMUstate: %s", problem);
         return fmi2Error;
     }
-    in->s = *snapshot;
-    /* The table belongs to the instance; a state only records that one is in use. */
-    if (in->s.sim.table) in->s.sim.table = &in->table;
+    in->s = saved->snapshot;
+    /* The table belongs to the instance; the state only says which one it needs. */
+    in->s.sim.table = saved->table.in_use ? &in->table : NULL;
     return fmi2OK;
 }
 
@@ -703,7 +693,11 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
     const size_t nvr = 1;
     ENTER("fmi2FreeFMUstate", ANY_PHASE, state);
-    release(in, *state);
+    if (!*state) return fmi2OK;
+    SavedState *saved = own_state(in, "fmi2FreeFMUstate", *state);
+    if (!saved) return fmi2Error;
+    saved->magic = 0;   /* a stale copy of the pointer is then refused, while the memory lasts */
+    release(in, saved);
     *state = NULL;
     return fmi2OK;
 }
@@ -712,7 +706,8 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
 {
     const size_t nvr = 1;
     ENTER("fmi2SerializedFMUstateSize", ANY_PHASE, state, size);
-    *size = sizeof SNAPSHOT_TAG + sizeof(size_t) + sizeof(Snapshot);
+    if (!own_state(in, "fmi2SerializedFMUstateSize", state)) return fmi2Error;
+    *size = fmu_state_serialized_size();
     return fmi2OK;
 }
 
@@ -720,14 +715,14 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
 {
     const size_t nvr = 1;
     ENTER("fmi2SerializeFMUstate", ANY_PHASE, state, bytes);
-    const size_t snapshot_size = sizeof(Snapshot);
-    if (size < sizeof SNAPSHOT_TAG + sizeof snapshot_size + snapshot_size) {
-        log_message(in, fmi2Error, LOG_ERROR, "fmi2SerializeFMUstate: buffer of %zu bytes is too small", size);
+    const SavedState *saved = own_state(in, "fmi2SerializeFMUstate", state);
+    if (!saved) return fmi2Error;
+    if (size < fmu_state_serialized_size()) {
+        log_message(in, fmi2Error, LOG_ERROR, "fmi2SerializeFMUstate: buffer of %zu bytes is too "
+                    "small (%zu needed)", size, fmu_state_serialized_size());
         return fmi2Error;
     }
-    memcpy(bytes, SNAPSHOT_TAG, sizeof SNAPSHOT_TAG);
-    memcpy(bytes + sizeof SNAPSHOT_TAG, &snapshot_size, sizeof snapshot_size);
-    memcpy(bytes + sizeof SNAPSHOT_TAG + sizeof snapshot_size, state, snapshot_size);
+    fmu_state_serialize(saved, (uint8_t *)bytes);
     return fmi2OK;
 }
 
@@ -735,17 +730,17 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
 {
     const size_t nvr = 1;
     ENTER("fmi2DeSerializeFMUstate", ANY_PHASE, bytes, state);
-    size_t snapshot_size = 0;
-    if (size >= sizeof SNAPSHOT_TAG + sizeof snapshot_size)
-        memcpy(&snapshot_size, bytes + sizeof SNAPSHOT_TAG, sizeof snapshot_size);
-    if (size != sizeof SNAPSHOT_TAG + sizeof snapshot_size + sizeof(Snapshot)
-        || memcmp(bytes, SNAPSHOT_TAG, sizeof SNAPSHOT_TAG) != 0 || snapshot_size != sizeof(Snapshot)) {
-        log_message(in, fmi2Error, LOG_ERROR, "fmi2DeSerializeFMUstate: not a state serialized by this FMU build");
+    SavedState decoded;
+    char problem[512];
+    if (fmu_state_deserialize((const uint8_t *)bytes, size, &decoded, problem, sizeof problem)) {
+        log_message(in, fmi2Error, LOG_ERROR, "fmi2DeSerializeFMUstate: %s", problem);
         return fmi2Error;
     }
-    Snapshot *copy = *state ? (Snapshot *)*state : in->callbacks.allocateMemory(1, sizeof(Snapshot));
-    if (!copy) return fmi2Error;
-    memcpy(copy, bytes + sizeof SNAPSHOT_TAG + sizeof snapshot_size, sizeof(Snapshot));
-    *state = copy;
+    SavedState *saved = *state ? own_state(in, "fmi2DeSerializeFMUstate", *state)
+                               : new_state(in, "fmi2DeSerializeFMUstate");
+    if (!saved) return fmi2Error;
+    decoded.owner = in;
+    *saved = decoded;
+    *state = saved;
     return fmi2OK;
 }

@@ -1,3 +1,5 @@
+#include <math.h>
+
 #include "simulation.h"
 
 double simulation_ground(Simulation *sim, double t, double *slope)
@@ -21,12 +23,32 @@ static void rhs(void *context, double t, const double *y, double *dydt)
     dydt[STATE_INT_A1_SQ] = q.a1 * q.a1;
 }
 
+static int all_finite(const double *values, int count)
+{
+    for (int i = 0; i < count; i++)
+        if (!isfinite(values[i])) return 0;
+    return 1;
+}
+
+/* Legal but extreme parameters can overflow the start: refuse it rather than integrate it. */
+static const char *check_start_finite(Simulation *sim, double t0, const double *y)
+{
+    if (!all_finite(y, SIMULATION_STATES))
+        return "the initial state is not finite (parameters too extreme for double precision)";
+    double dydt[SIMULATION_STATES];
+    rhs(sim, t0, y, dydt);
+    if (!all_finite(dydt, SIMULATION_STATES))
+        return "the initial derivative is not finite (parameters too extreme for double precision)";
+    return NULL;
+}
+
 const char *simulation_start(Simulation *sim, double t0)
 {
     double slope, y[SIMULATION_STATES] = {0};
     sim->input_time = t0;
     const double yg = simulation_ground(sim, t0, &slope);
     const char *problem = model_initial_state(&sim->p, yg, slope, y);
+    if (!problem) problem = check_start_finite(sim, t0, y);
     if (problem) return problem;
     /* Only the mechanical states take part in error control; the integrals follow them. */
     dopri5_init(&sim->solver, SIMULATION_STATES, MECHANICAL_STATES, t0, y);

@@ -18,10 +18,39 @@ typedef struct {
     uint64_t checksum; /* of the parsed rows: identifies the table a saved FMU state belongs to */
 } TerrainTable;
 
-/* Parse the file at path. Returns 0 on success; otherwise fills message with the
- * problem, naming the file and line, and leaves table empty. */
+/* Files larger than this are refused unread (a 10 s table at 1 ms is about 200 kB). */
+#define TERRAIN_TABLE_MAX_BYTES (64L * 1024 * 1024)
+
+/* What identifies a version of a file on disk: a table is re-read when this changes. */
+typedef struct {
+    uint64_t device, inode;
+    int64_t size;
+    int64_t mtime_seconds, mtime_nanoseconds;  /* nanoseconds are 0 where unavailable */
+} TerrainFileStamp;
+
+/* Parse size bytes of CSV text "time,y_ground" (not NUL-terminated; NUL bytes are an
+ * error), numbers in the C locale whatever the host's. name appears in messages.
+ * Returns 0 on success; otherwise fills message with the problem, naming the table and
+ * line, and leaves table empty. */
+int terrain_table_parse(TerrainTable *table, const char *text, size_t size, const char *name,
+                        AllocateZeroed allocate, Release release, char *message, size_t message_size);
+
+/* Parse the regular file at path (devices, FIFOs, directories and files over
+ * TERRAIN_TABLE_MAX_BYTES are refused). As terrain_table_parse otherwise. */
 int terrain_table_load(TerrainTable *table, const char *path, AllocateZeroed allocate,
                        Release release, char *message, size_t message_size);
+
+/* terrain_table_load that also records the stamp of the file it read (stamp may be NULL). */
+int terrain_table_load_stamped(TerrainTable *table, const char *path, AllocateZeroed allocate,
+                               Release release, TerrainFileStamp *stamp, char *message,
+                               size_t message_size);
+
+/* The file's current stamp: 0 on success, -1 if it cannot be stat'ed. */
+int terrain_file_stamp(const char *path, TerrainFileStamp *stamp);
+int terrain_file_stamps_equal(const TerrainFileStamp *a, const TerrainFileStamp *b);
+
+/* FNV-1a over the row count and the bytes of the parsed doubles, as load fills it in. */
+uint64_t terrain_table_checksum(const TerrainTable *table);
 
 void terrain_table_free(TerrainTable *table, Release release);
 

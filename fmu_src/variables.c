@@ -6,3 +6,19 @@ void parameters_set_defaults(Parameters *p)
 #define INTEGER_PARAMETER(name, vr, start, min, max, description) p->name = start;
 #include "variables.def"
 }
+
+int within_bound(double value, Bound bound)
+{
+    switch (bound) {
+    case POSITIVE: return value > 0.0;
+    case NONNEGATIVE: return value >= 0.0;
+    case NEGATIVE: return value < 0.0;
+    default: return 1;
+    }
+}
+
+const char *bound_text(Bound bound)
+{
+    static const char *const text[] = {"finite", "finite and > 0", "finite and >= 0", "finite and < 0"};
+    return text[bound];
+}

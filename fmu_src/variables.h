@@ -31,4 +31,9 @@ typedef struct {
 /* Parameters at their start values. */
 void parameters_set_defaults(Parameters *p);
 
+/* The bound column of variables.def: what a Real parameter must satisfy besides being finite. */
+typedef enum { ANY, POSITIVE, NONNEGATIVE, NEGATIVE } Bound;
+int within_bound(double value, Bound bound);
+const char *bound_text(Bound bound);   /* the whole requirement, finiteness included */
+
 #endif

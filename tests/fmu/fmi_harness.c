@@ -1,13 +1,17 @@
 /*
  * Exercises the FMU's C code through its FMI 2.0 functions, linked directly, for the
- * memory checker: many instantiate / run / fail / free cycles with every kind of misuse.
+ * memory checker: many instantiate / run / fail / free cycles with every kind of misuse,
+ * corrupted FMU states among them.
  * Usage: fmi_harness GOOD_TABLE BAD_TABLE CYCLES. Exit status 0 when every call
  * returned what it should.
  */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmu_state.h"
 #include "guid.h"
 #include "variables.h"
 
@@ -115,7 +119,142 @@ static void failing_runs(const char *good_table, const char *bad_table)
     if (fmi2Instantiate("x", fmi2ModelExchange, QUARTERBIKE_GUID, NULL, &callbacks, 0, 0)) failures++;
     if (fmi2Instantiate("x", fmi2CoSimulation, "{wrong}", NULL, &callbacks, 0, 0)) failures++;
     if (fmi2Instantiate("x", fmi2CoSimulation, QUARTERBIKE_GUID, NULL, NULL, 0, 0)) failures++;
+    if (fmi2Instantiate("x", fmi2CoSimulation, QUARTERBIKE_GUID, "file:///x/%2", &callbacks, 0, 0))
+        failures++;                                                 /* malformed resource URI */
     fmi2FreeInstance(NULL);
+}
+
+/* An instance on the y_ground input with a slope, stepped to 0.1 s. */
+static fmi2Component running_on_input(void)
+{
+    fmi2Component c = make();
+    const fmi2ValueReference ground_vr = VR_y_ground;
+    const fmi2Real slope = 0.2;
+    const fmi2Integer order = 1;
+    EXPECT(fmi2SetupExperiment(c, fmi2True, 1e-4, 0.0, fmi2False, 0.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    EXPECT(fmi2SetRealInputDerivatives(c, &ground_vr, 1, &order, &slope), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.0, 0.1, fmi2True), fmi2OK);
+    return c;
+}
+
+/* Serialized states with every single bit flipped: refused, and nothing allocated. Flipped
+ * and resealed, they reach the field checks: a state accepted there must run safely. */
+static void flipped_serialized_states(fmi2Component c, fmi2FMUstate good)
+{
+    size_t size = 0;
+    EXPECT(fmi2SerializedFMUstateSize(c, good, &size), fmi2OK);
+    fmi2Byte *bytes = malloc(size), *corrupt = malloc(size);
+    EXPECT(fmi2SerializeFMUstate(c, good, bytes, size - 1), fmi2Error);
+    EXPECT(fmi2SerializeFMUstate(c, good, bytes, size), fmi2OK);
+    fmi2FMUstate bad = NULL;
+    for (size_t i = 0; i < size; i++) {
+        for (int bit = 0; bit < 8; bit++) {
+            memcpy(corrupt, bytes, size);
+            corrupt[i] = (fmi2Byte)(corrupt[i] ^ (1 << bit));
+            EXPECT(fmi2DeSerializeFMUstate(c, corrupt, size, &bad), fmi2Error);
+            fmu_state_reseal((uint8_t *)corrupt, size);
+            if (fmi2DeSerializeFMUstate(c, corrupt, size, &bad) == fmi2OK) {
+                /* A flip may be a valid but slow setting (tiny abs_tol, huge max_steps). */
+                SavedState *accepted = bad;
+                if (accepted->snapshot.sim.p.max_steps > 500) accepted->snapshot.sim.p.max_steps = 500;
+                EXPECT(fmi2SetFMUstate(c, bad), fmi2OK);
+                fmi2Real time;
+                EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
+                fmi2DoStep(c, time, 0.01, fmi2True);   /* may discard: the flip can be unphysical */
+                EXPECT(fmi2SetFMUstate(c, good), fmi2OK);
+            }
+        }
+    }
+    EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &bad), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &bad), fmi2OK);
+    free(corrupt);
+    free(bytes);
+}
+
+/* The host may overwrite the state it holds: each kind of damage is refused on set. */
+static void damaged_in_memory_states(fmi2Component c, fmi2Component other)
+{
+    fmi2FMUstate copy = NULL;
+    EXPECT(fmi2GetFMUstate(c, &copy), fmi2OK);
+    SavedState *saved = copy;
+    saved->snapshot.sim.solver.n = 100;
+    EXPECT(fmi2SetFMUstate(c, copy), fmi2Error);
+    EXPECT(fmi2GetFMUstate(c, &copy), fmi2OK);
+    saved->snapshot.phase = 0;
+    EXPECT(fmi2SetFMUstate(c, copy), fmi2Error);
+    EXPECT(fmi2GetFMUstate(c, &copy), fmi2OK);
+    saved->snapshot.sim.solver.y[0] = NAN;
+    EXPECT(fmi2SetFMUstate(c, copy), fmi2Error);
+    EXPECT(fmi2GetFMUstate(c, &copy), fmi2OK);
+    saved->snapshot.sim.table_cursor = 7;
+    saved->table.in_use = 1;
+    saved->table.rows = 10;
+    EXPECT(fmi2SetFMUstate(c, copy), fmi2Error);   /* no table loaded here */
+    EXPECT(fmi2SetFMUstate(other, copy), fmi2Error);
+    EXPECT(fmi2FreeFMUstate(other, &copy), fmi2Error);
+    saved->magic = 0;
+    EXPECT(fmi2SetFMUstate(c, copy), fmi2Error);
+    EXPECT(fmi2FreeFMUstate(c, &copy), fmi2Error);
+    EXPECT(fmi2GetFMUstate(c, &copy), fmi2Error);
+    saved->magic = FMU_STATE_MAGIC;
+    EXPECT(fmi2FreeFMUstate(c, &copy), fmi2OK);
+    if (copy) failures++;
+}
+
+static void corrupted_states(const char *good_table)
+{
+    fmi2Component c = running_on_input(), other = running_on_input();
+    fmi2FMUstate good = NULL;
+    EXPECT(fmi2GetFMUstate(c, &good), fmi2OK);
+    flipped_serialized_states(c, good);
+    damaged_in_memory_states(c, other);
+
+    /* A state with a table, refused where none is loaded. */
+    fmi2Component tabled = make();
+    const fmi2ValueReference file_vr = VR_terrain_file;
+    EXPECT(fmi2SetString(tabled, &file_vr, 1, &good_table), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(tabled), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(tabled), fmi2OK);
+    fmi2FMUstate with_table = NULL, moved = NULL;
+    EXPECT(fmi2GetFMUstate(tabled, &with_table), fmi2OK);
+    fmi2Byte bytes[4096];
+    size_t size = 0;
+    EXPECT(fmi2SerializedFMUstateSize(tabled, with_table, &size), fmi2OK);
+    EXPECT(fmi2SerializeFMUstate(tabled, with_table, bytes, sizeof bytes), fmi2OK);
+    EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &moved), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, moved), fmi2Error);
+    EXPECT(fmi2FreeFMUstate(c, &moved), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(tabled, &with_table), fmi2OK);
+    fmi2FreeInstance(tabled);
+
+    /* After all that the instance is whole: restore, step, reset. */
+    EXPECT(fmi2SetFMUstate(c, good), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.1, 0.1, fmi2True), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &good), fmi2OK);
+    EXPECT(fmi2Reset(c), fmi2OK);
+    fmi2FreeInstance(other);
+    fmi2FreeInstance(c);
+}
+
+/* Parameters too large for double precision, and steps below the integrator's floor. */
+static void extreme_runs(void)
+{
+    fmi2Component c = make();
+    const fmi2ValueReference vr[] = {VR_spring_length, VR_tire_thickness}, mode_vr = VR_start_mode;
+    const fmi2Real huge[] = {1e308, 1e308};
+    const fmi2Integer unloaded = 1;
+    EXPECT(fmi2SetReal(c, vr, 2, huge), fmi2OK);
+    EXPECT(fmi2SetInteger(c, &mode_vr, 1, &unloaded), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2Error);
+    EXPECT(fmi2Reset(c), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.0, 1e-15, fmi2True), fmi2OK);
+    EXPECT(fmi2DoStep(c, 1e-15, 0.1, fmi2True), fmi2OK);
+    fmi2FreeInstance(c);
 }
 
 int main(int argc, char **argv)
@@ -128,6 +267,8 @@ int main(int argc, char **argv)
     for (int i = 0; i < cycles; i++) {
         good_run(argv[1]);
         failing_runs(argv[1], argv[2]);
+        corrupted_states(argv[1]);
+        extreme_runs();
     }
     /* Two instances alive at once. */
     fmi2Component a = make(), b = make();

@@ -1,7 +1,9 @@
 """A thin test-side FMI master over fmpy: set values by name, step, read, capture the log."""
 from __future__ import annotations
 
+import ctypes
 import math
+import struct
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
@@ -20,12 +22,15 @@ class Unzipped:
         self.directory = extract(str(fmu_path), str(directory))
         self.variables = {v.name: v for v in self.description.modelVariables}
 
-    def instance(self, name="test", logging_on=False) -> "Instance":
-        return Instance(self, name, logging_on)
+    def instance(self, name="test", logging_on=False, resource_location=None) -> "Instance":
+        return Instance(self, name, logging_on, resource_location)
 
 
 class Instance:
-    def __init__(self, unzipped: Unzipped, name: str, logging_on: bool):
+    """resource_location (a URI) replaces the unzipped resources/: then instantiation may be
+    refused, leaving slave.component None, instead of raising."""
+
+    def __init__(self, unzipped: Unzipped, name: str, logging_on: bool, resource_location=None):
         self.unzipped = unzipped
         self.messages: list[tuple[int, str, str]] = []
         self._callbacks = fmi2CallbackFunctions()
@@ -34,7 +39,13 @@ class Instance:
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.slave = FMU2Slave(guid=unzipped.description.guid, unzipDirectory=unzipped.directory,
                                modelIdentifier="QuarterBike", instanceName=name)
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        if resource_location is None:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        else:
+            self.slave.callbacks = self._callbacks
+            self.slave.component = self.slave.fmi2Instantiate(
+                name.encode(), 1, unzipped.description.guid.encode(), resource_location.encode(),
+                ctypes.byref(self._callbacks), False, logging_on)       # 1: fmi2CoSimulation
 
     def _log(self, environment, name, status, category, message):
         self.messages.append((status, category.decode(), message.decode().replace("%%", "%")))
@@ -85,7 +96,10 @@ class Instance:
         return int_gap / run_time, math.sqrt(int_a1_sq / run_time)
 
     def free(self):
-        self.slave.freeInstance()
+        if self.slave.component is not None:
+            self.slave.freeInstance()
+        else:
+            self.slave.freeLibrary()
 
 
 def call(function, *args, **kwargs) -> int:
@@ -95,3 +109,60 @@ def call(function, *args, **kwargs) -> int:
     except FMICallException as error:
         return error.status
     return OK
+
+
+# ---- The serialized FMU state (the byte table of docs/robustness.md) ------------------------
+
+SIMULATION_STATES = 6          # y1 v1 y2 v2 and the two objective integrals
+PHASE_INSTANTIATED, PHASE_STEP_COMPLETE = 1, 4
+
+
+def fnv1a64(data: bytes) -> int:
+    value = 0xcbf29ce484222325
+    for byte in data:
+        value = ((value ^ byte) * 0x100000001b3) & 0xFFFFFFFFFFFFFFFF
+    return value
+
+
+class StateLayout:
+    """Offset and struct format of every field of a serialized state, built from the
+    documented order and variables.def, so tests can change one field and reseal the
+    checksum to reach the checks behind it."""
+
+    def __init__(self):
+        import build_fmu
+        parameters = [(v.name, "<d" if v.kind == "REAL_PARAMETER" else "<i")
+                      for v in build_fmu.parse_variables().variables
+                      if v.kind in ("REAL_PARAMETER", "INTEGER_PARAMETER")]
+        fields = [("magic", "8s"), ("version", "<I"), ("size", "<I"), ("guid", "40s"),
+                  ("phase", "<I"), ("started", "B"), ("start_time", "<d"), *parameters,
+                  ("rtol", "<d"), ("table_in_use", "B"), ("table_rows", "<Q"),
+                  ("table_checksum", "<Q"), ("table_cursor", "<Q"), ("y_ground", "<d"),
+                  ("y_ground_slope", "<d"), ("input_time", "<d"), ("n", "<i"),
+                  ("n_controlled", "<i"), ("t", "<d"),
+                  *[(f"y{i}", "<d") for i in range(SIMULATION_STATES)], ("h", "<d"),
+                  *[(f"f0_{i}", "<d") for i in range(SIMULATION_STATES)], ("f0_valid", "B"),
+                  ("previous_error", "<d"), ("n_accepted", "<q"), ("n_rejected", "<q"),
+                  ("checksum", "<Q")]
+        self.fields, offset = {}, 0
+        for name, fmt in fields:
+            self.fields[name] = (offset, fmt)
+            offset += struct.calcsize(fmt)
+        self.size = offset
+        self.header_size = self.fields["phase"][0]
+
+    def read(self, data: bytes, name: str):
+        offset, fmt = self.fields[name]
+        return struct.unpack_from(fmt, data, offset)[0]
+
+    def patched(self, data: bytes, name: str, value, reseal: bool = True) -> bytes:
+        """data with one field replaced, and the checksum recomputed unless reseal is False."""
+        offset, fmt = self.fields[name]
+        changed = bytearray(data)
+        struct.pack_into(fmt, changed, offset, value)
+        return self.resealed(changed) if reseal else bytes(changed)
+
+    def resealed(self, data: bytes) -> bytes:
+        changed = bytearray(data)
+        struct.pack_into("<Q", changed, len(changed) - 8, fnv1a64(changed[:-8]))
+        return bytes(changed)

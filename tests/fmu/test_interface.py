@@ -3,6 +3,7 @@ independent instances. Every misuse must return fmi2Error with a message, never 
 from __future__ import annotations
 
 import ctypes
+import os
 
 import pytest
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
@@ -96,12 +97,16 @@ def test_relative_terrain_file_resolves_against_resources(instance):
     assert inst.get("yg") != 0.0
 
 
-def test_table_is_parsed_once_while_the_name_is_unchanged(instance, tmp_path):
+def test_table_is_parsed_once_while_the_file_is_unchanged(instance, tmp_path):
     path = tmp_path / "t.csv"
     path.write_text("time,y_ground\n0,0\n10,-1\n")
+    before = path.stat()
     inst = instance()
     assert inst.start(terrain_file=str(path)) == OK
-    path.write_text("this is no longer a table\n")           # parsing it again would fail
+    # Same inode, size and mtime: the file counts as unchanged, so the cached table is
+    # used; parsing this text again would fail.
+    path.write_text("x" * (before.st_size - 1) + "\n")
+    os.utime(path, ns=(before.st_atime_ns, before.st_mtime_ns))
     assert call(inst.slave.reset) == OK
     assert inst.start(terrain_file=str(path)) == OK
     assert inst.step(0.0, 1.0) == OK

@@ -1,6 +1,8 @@
-"""Instantiate / run / fail / free the FMU's C code many times under valgrind."""
+"""Instantiate / run / fail / free the FMU's C code many times under valgrind and under
+AddressSanitizer with UndefinedBehaviorSanitizer."""
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 
@@ -11,14 +13,25 @@ import build_fmu
 HARNESS = build_fmu.ROOT / "tests" / "fmu" / "fmi_harness.c"
 
 
-@pytest.fixture(scope="module")
-def harness(tmp_path_factory):
-    directory = tmp_path_factory.mktemp("harness")
+SANITIZERS = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
+
+
+def build_harness(directory, extra_flags):
     build_fmu.write_guid_header(directory, build_fmu.source_guid())
     sources = [build_fmu.SOURCE_DIR / s for s in build_fmu.C_SOURCES] + [HARNESS]
     return build_fmu.compile_c(sources, directory / "fmi_harness",
                                [build_fmu.SOURCE_DIR, directory, build_fmu.fmi_headers()],
-                               shared=False, extra_flags=["-g", "-O1"])
+                               shared=False, extra_flags=["-g", "-O1", *extra_flags])
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory):
+    return build_harness(tmp_path_factory.mktemp("harness"), [])
+
+
+@pytest.fixture(scope="module")
+def sanitized_harness(tmp_path_factory):
+    return build_harness(tmp_path_factory.mktemp("sanitized_harness"), SANITIZERS)
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +47,17 @@ def test_harness_passes_without_valgrind(harness, tables):
     result = subprocess.run([str(harness), *map(str, tables), "3"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert "0 unexpected results" in result.stdout
+
+
+def test_harness_is_clean_under_address_and_undefined_behavior_sanitizers(sanitized_harness, tables):
+    environment = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0",
+                   "UBSAN_OPTIONS": "print_stacktrace=1"}
+    result = subprocess.run([str(sanitized_harness), *map(str, tables), "3"], capture_output=True,
+                            text=True, env=environment)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "0 unexpected results" in result.stdout
+    assert "ERROR: AddressSanitizer" not in result.stderr
+    assert "runtime error" not in result.stderr
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed (.ci/run installs it)")

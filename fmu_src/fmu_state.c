@@ -1,0 +1,410 @@
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmu_state.h"
+#include "guid.h"
+
+/* ---- Byte form ---------------------------------------------------------------------
+ * Little-endian, every field written one by one (no struct images, no pointers):
+ * magic, format version, total size, the build's GUID, the fields, then an FNV-1a 64
+ * checksum of all bytes before it. */
+
+static const uint8_t STATE_MAGIC[8] = {'Q', 'B', 'F', 'M', 'U', 'S', 'T', 0};
+enum { FORMAT_VERSION = 1, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
+_Static_assert(sizeof QUARTERBIKE_GUID <= GUID_FIELD, "the GUID must fit its field");
+
+/* One codec walks the fields for both directions, so writer and reader cannot disagree
+ * on the layout. Writing with out == NULL only counts the bytes. */
+typedef struct {
+    uint8_t *out;
+    const uint8_t *in;
+    size_t at, size;
+    int overrun;
+} Codec;
+
+static void codec_bytes(Codec *c, void *field, size_t count)
+{
+    if (c->in) {
+        if (c->at + count > c->size) {
+            c->overrun = 1;
+            return;
+        }
+        memcpy(field, c->in + c->at, count);
+    } else if (c->out) {
+        memcpy(c->out + c->at, field, count);
+    }
+    c->at += count;
+}
+
+static void codec_u64(Codec *c, uint64_t *value)
+{
+    uint8_t b[8];
+    for (int i = 0; i < 8; i++) b[i] = (uint8_t)(*value >> (8 * i));
+    codec_bytes(c, b, sizeof b);
+    if (!c->in || c->overrun) return;
+    *value = 0;
+    for (int i = 0; i < 8; i++) *value |= (uint64_t)b[i] << (8 * i);
+}
+
+static void codec_u32(Codec *c, uint32_t *value)
+{
+    uint64_t wide = *value;
+    uint8_t b[4];
+    for (int i = 0; i < 4; i++) b[i] = (uint8_t)(wide >> (8 * i));
+    codec_bytes(c, b, sizeof b);
+    if (!c->in || c->overrun) return;
+    *value = (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
+}
+
+/* Signed values travel as two's complement of their unsigned form. */
+static int64_t as_signed64(uint64_t u)
+{
+    return u <= INT64_MAX ? (int64_t)u : -(int64_t)(~u) - 1;
+}
+
+static int32_t as_signed32(uint32_t u)
+{
+    return u <= INT32_MAX ? (int32_t)u : -(int32_t)(~u) - 1;
+}
+
+static void codec_int(Codec *c, int *value)
+{
+    uint32_t u = (uint32_t)*value;
+    codec_u32(c, &u);
+    if (c->in) *value = as_signed32(u);
+}
+
+static void codec_long(Codec *c, long *value)
+{
+    uint64_t u = (uint64_t)(int64_t)*value;
+    codec_u64(c, &u);
+    /* A count beyond long's range cannot be valid: make it negative, which validation refuses. */
+    if (c->in) *value = (as_signed64(u) > LONG_MAX || as_signed64(u) < LONG_MIN) ? -1 : (long)as_signed64(u);
+}
+
+static void codec_flag(Codec *c, int *value)
+{
+    uint8_t b = (uint8_t)*value;
+    codec_bytes(c, &b, 1);
+    if (c->in) *value = b;
+}
+
+static void codec_size(Codec *c, size_t *value)
+{
+    uint64_t u = *value;
+    codec_u64(c, &u);
+    if (c->in) {
+        if (u > SIZE_MAX) c->overrun = 1;
+        else *value = (size_t)u;
+    }
+}
+
+static void codec_double(Codec *c, double *value)
+{
+    uint64_t bits;
+    memcpy(&bits, value, sizeof bits);
+    codec_u64(c, &bits);
+    if (c->in) memcpy(value, &bits, sizeof bits);
+}
+
+static void codec_doubles(Codec *c, double *values, int count)
+{
+    for (int i = 0; i < count; i++) codec_double(c, &values[i]);
+}
+
+static void codec_parameters(Codec *c, Parameters *p)
+{
+#define REAL_PARAMETER(name, vr, start, unit, bound, description) codec_double(c, &p->name);
+#define INTEGER_PARAMETER(name, vr, start, min, max, description) codec_int(c, &p->name);
+#include "variables.def"
+}
+
+/* Only the SIMULATION_STATES components are stored: a state of another dimension is
+ * invalid, so the stored n never decides how much is read. */
+static void codec_solver(Codec *c, Dopri5 *solver)
+{
+    codec_int(c, &solver->n);
+    codec_int(c, &solver->n_controlled);
+    codec_double(c, &solver->t);
+    codec_doubles(c, solver->y, SIMULATION_STATES);
+    codec_double(c, &solver->h);
+    codec_doubles(c, solver->f0, SIMULATION_STATES);
+    codec_flag(c, &solver->f0_valid);
+    codec_double(c, &solver->previous_error);
+    codec_long(c, &solver->n_accepted);
+    codec_long(c, &solver->n_rejected);
+}
+
+static void codec_fields(Codec *c, SavedState *saved)
+{
+    Snapshot *s = &saved->snapshot;
+    uint32_t phase = (uint32_t)s->phase;
+    codec_u32(c, &phase);
+    if (c->in) s->phase = (Phase)phase;
+    codec_flag(c, &s->started);
+    codec_double(c, &s->start_time);
+    codec_parameters(c, &s->sim.p);
+    codec_double(c, &s->sim.rtol);
+    codec_flag(c, &saved->table.in_use);
+    codec_u64(c, &saved->table.rows);
+    codec_u64(c, &saved->table.checksum);
+    codec_size(c, &s->sim.table_cursor);
+    codec_double(c, &s->sim.y_ground);
+    codec_double(c, &s->sim.y_ground_slope);
+    codec_double(c, &s->sim.input_time);
+    codec_solver(c, &s->sim.solver);
+}
+
+static void codec_header(Codec *c, uint32_t *version, uint32_t *size, char guid[GUID_FIELD])
+{
+    uint8_t magic[sizeof STATE_MAGIC];
+    memcpy(magic, STATE_MAGIC, sizeof magic);
+    codec_bytes(c, magic, sizeof magic);
+    codec_u32(c, version);
+    codec_u32(c, size);
+    codec_bytes(c, guid, GUID_FIELD);
+}
+
+enum { MAGIC_AT = 0, VERSION_AT = 8, SIZE_AT = 12, GUID_AT = 16, HEADER_SIZE = 16 + GUID_FIELD };
+
+static uint64_t fnv1a64(const uint8_t *bytes, size_t size)
+{
+    uint64_t hash = UINT64_C(0xcbf29ce484222325);
+    for (size_t i = 0; i < size; i++) {
+        hash ^= bytes[i];
+        hash *= UINT64_C(0x100000001b3);
+    }
+    return hash;
+}
+
+size_t fmu_state_serialized_size(void)
+{
+    SavedState zero;
+    memset(&zero, 0, sizeof zero);
+    Codec c = {0};
+    c.at = HEADER_SIZE;
+    codec_fields(&c, &zero);
+    return c.at + CHECKSUM_SIZE;
+}
+
+void fmu_state_reseal(uint8_t *bytes, size_t size)
+{
+    if (size < CHECKSUM_SIZE) return;
+    uint64_t checksum = fnv1a64(bytes, size - CHECKSUM_SIZE);
+    Codec c = {.out = bytes, .at = size - CHECKSUM_SIZE};
+    codec_u64(&c, &checksum);
+}
+
+void fmu_state_serialize(const SavedState *saved, uint8_t *bytes)
+{
+    const size_t size = fmu_state_serialized_size();
+    uint32_t version = FORMAT_VERSION, size32 = (uint32_t)size;
+    char guid[GUID_FIELD] = {0};
+    memcpy(guid, QUARTERBIKE_GUID, sizeof QUARTERBIKE_GUID);
+    SavedState copy = *saved;   /* the codec takes non-const fields for both directions */
+    Codec c = {.out = bytes};
+    codec_header(&c, &version, &size32, guid);
+    codec_fields(&c, &copy);
+    fmu_state_reseal(bytes, size);
+}
+
+/* ---- Validation --------------------------------------------------------------------- */
+
+static int fail(char *problem, size_t problem_size, const char *format, ...)
+{
+    va_list args;
+    va_start(args, format);
+    vsnprintf(problem, problem_size, format, args);
+    va_end(args);
+    return 1;
+}
+
+static int check_phase(const Snapshot *s, char *problem, size_t size)
+{
+    const unsigned phase = (unsigned)s->phase;
+    if (phase == 0 || (phase & (phase - 1)) != 0 || (phase & ~(unsigned)ANY_PHASE) != 0)
+        return fail(problem, size, "phase field %u is not one FMI state", phase);
+    if (s->started != 0 && s->started != 1)
+        return fail(problem, size, "started flag %d is not 0 or 1", s->started);
+    if (!s->started && (phase & (PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_TERMINATED)))
+        return fail(problem, size, "phase %u needs a started run but the state has none", phase);
+    if (!isfinite(s->start_time)) return fail(problem, size, "start time is not finite");
+    return 0;
+}
+
+/* The bounds fmi2SetReal and fmi2SetInteger enforce, from the same variables.def. */
+static int check_parameters(const Parameters *p, char *problem, size_t size)
+{
+#define REAL_PARAMETER(name, vr, start, unit, bound, description)                          \
+    if (!isfinite(p->name) || !within_bound(p->name, bound))                                \
+        return fail(problem, size, "parameter " #name " = %g is not %s", p->name, bound_text(bound));
+#define INTEGER_PARAMETER(name, vr, start, min, max, description)                          \
+    if (p->name < (min) || p->name > (max))                                                 \
+        return fail(problem, size, "parameter " #name " = %d is outside %d to %d", p->name,   \
+                    (int)(min), (int)(max));
+#include "variables.def"
+    return 0;
+}
+
+static int check_doubles_finite(const char *name, const double *values, int count, char *problem,
+                                size_t size)
+{
+    for (int i = 0; i < count; i++)
+        if (!isfinite(values[i])) return fail(problem, size, "%s[%d] is not finite", name, i);
+    return 0;
+}
+
+static int check_solver(const Dopri5 *d, int started, char *problem, size_t size)
+{
+    const int full = d->n == SIMULATION_STATES && d->n_controlled == MECHANICAL_STATES;
+    /* Before the first start the solver is still all zero. */
+    const int blank = !started && d->n == 0 && d->n_controlled == 0;
+    if (!full && !blank)
+        return fail(problem, size, "integrator dimensions %d/%d, expected %d/%d", d->n,
+                    d->n_controlled, SIMULATION_STATES, MECHANICAL_STATES);
+    if (!isfinite(d->t)) return fail(problem, size, "integrator time is not finite");
+    if (check_doubles_finite("state", d->y, SIMULATION_STATES, problem, size)) return 1;
+    if (check_doubles_finite("derivative", d->f0, SIMULATION_STATES, problem, size)) return 1;
+    if (!(isfinite(d->h) && d->h >= 0.0))
+        return fail(problem, size, "integrator step %g is not finite and >= 0", d->h);
+    if (d->f0_valid != 0 && d->f0_valid != 1)
+        return fail(problem, size, "derivative flag %d is not 0 or 1", d->f0_valid);
+    /* Zero only in a blank solver, which the next start initializes. */
+    if (!(isfinite(d->previous_error) && (d->previous_error > 0.0 || (blank && d->previous_error == 0.0))))
+        return fail(problem, size, "integrator error memory %g is not finite and > 0", d->previous_error);
+    if (d->n_accepted < 0 || d->n_rejected < 0)
+        return fail(problem, size, "step counters %ld/%ld are negative", d->n_accepted, d->n_rejected);
+    return 0;
+}
+
+static int check_simulation(const SavedState *saved, char *problem, size_t size)
+{
+    const Simulation *sim = &saved->snapshot.sim;
+    if (!(isfinite(sim->rtol) && sim->rtol > 0.0 && sim->rtol < 1.0))
+        return fail(problem, size, "relative tolerance %g is not in (0, 1)", sim->rtol);
+    if (!isfinite(sim->y_ground) || !isfinite(sim->y_ground_slope) || !isfinite(sim->input_time))
+        return fail(problem, size, "ground input is not finite");
+    const TableIdentity *table = &saved->table;
+    if (table->in_use != 0 && table->in_use != 1)
+        return fail(problem, size, "table flag %d is not 0 or 1", table->in_use);
+    if (table->in_use && !(table->rows >= 2 && sim->table_cursor < table->rows))
+        return fail(problem, size, "table cursor %zu is not below the table's %llu rows",
+                    sim->table_cursor, (unsigned long long)table->rows);
+    return check_solver(&sim->solver, saved->snapshot.started, problem, size);
+}
+
+int fmu_state_validate(const SavedState *saved, char *problem, size_t problem_size)
+{
+    if (saved->snapshot.sim.table) return fail(problem, problem_size, "table pointer is set");
+    return check_phase(&saved->snapshot, problem, problem_size)
+        || check_parameters(&saved->snapshot.sim.p, problem, problem_size)
+        || check_simulation(saved, problem, problem_size);
+}
+
+static void describe_table(const TerrainTable *table, char *text, size_t size)
+{
+    if (table) snprintf(text, size, "a table of %zu rows (checksum %016llx)", table->n,
+                        (unsigned long long)table->checksum);
+    else snprintf(text, size, "no table loaded");
+}
+
+int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
+                            char *problem, size_t problem_size)
+{
+    if (!saved->in_use) return 0;
+    if (loaded && loaded->n == saved->rows && loaded->checksum == saved->checksum) return 0;
+    char here[96];
+    describe_table(loaded, here, sizeof here);
+    return fail(problem, problem_size, "the state was saved with a terrain table of %llu rows "
+                "(checksum %016llx) but this instance has %s", (unsigned long long)saved->rows,
+                (unsigned long long)saved->checksum, here);
+}
+
+void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const void *owner)
+{
+    memset(saved, 0, sizeof *saved);
+    saved->magic = FMU_STATE_MAGIC;
+    saved->owner = owner;
+    saved->snapshot = *snapshot;
+    saved->snapshot.sim.table = NULL;
+    const TerrainTable *table = snapshot->sim.table;
+    saved->table.in_use = table != NULL;
+    saved->table.rows = table ? table->n : 0;
+    saved->table.checksum = table ? table->checksum : 0;
+}
+
+/* ---- Decoding ------------------------------------------------------------------------ */
+
+static uint32_t read_u32_at(const uint8_t *bytes, size_t at)
+{
+    uint32_t value = 0;
+    Codec c = {.in = bytes, .at = at, .size = at + 4};
+    codec_u32(&c, &value);
+    return value;
+}
+
+static uint64_t read_u64_at(const uint8_t *bytes, size_t at)
+{
+    uint64_t value = 0;
+    Codec c = {.in = bytes, .at = at, .size = at + 8};
+    codec_u64(&c, &value);
+    return value;
+}
+
+/* A foreign field, fit for a log message: stops at NUL, non-printable bytes become '?'. */
+static void printable_copy(char *text, const uint8_t *bytes, size_t count)
+{
+    size_t i = 0;
+    for (; i < count && bytes[i]; i++) text[i] = bytes[i] >= 0x20 && bytes[i] < 0x7f ? (char)bytes[i] : '?';
+    text[i] = '\0';
+}
+
+/* Magic, version, size, checksum and GUID, in that order, so the message names the first
+ * thing wrong. */
+static int check_header(const uint8_t *bytes, size_t size, char *problem, size_t problem_size)
+{
+    const size_t expected = fmu_state_serialized_size();
+    if (size < HEADER_SIZE + CHECKSUM_SIZE || memcmp(bytes + MAGIC_AT, STATE_MAGIC, sizeof STATE_MAGIC) != 0)
+        return fail(problem, problem_size, "not a state serialized by this FMU build (no QuarterBike "
+                    "state header in %zu bytes)", size);
+    const uint32_t version = read_u32_at(bytes, VERSION_AT);
+    if (version != FORMAT_VERSION)
+        return fail(problem, problem_size, "state format version %u, this build reads version %d",
+                    version, FORMAT_VERSION);
+    const uint32_t declared = read_u32_at(bytes, SIZE_AT);
+    if (declared != size)
+        return fail(problem, problem_size, "the state says it is %u bytes but %zu were given "
+                    "(truncated or padded)", declared, size);
+    if (read_u64_at(bytes, size - CHECKSUM_SIZE) != fnv1a64(bytes, size - CHECKSUM_SIZE))
+        return fail(problem, problem_size, "checksum mismatch: the serialized state is corrupted");
+    char guid[GUID_FIELD] = {0};
+    memcpy(guid, QUARTERBIKE_GUID, sizeof QUARTERBIKE_GUID);
+    if (memcmp(bytes + GUID_AT, guid, GUID_FIELD) != 0) {
+        char theirs[GUID_FIELD + 1];
+        printable_copy(theirs, bytes + GUID_AT, GUID_FIELD);
+        return fail(problem, problem_size, "the state was saved by another build of the FMU "
+                    "(GUID %s), this one is %s", theirs, QUARTERBIKE_GUID);
+    }
+    if (size != expected)
+        return fail(problem, problem_size, "state of %zu bytes, this build's states are %zu", size, expected);
+    return 0;
+}
+
+int fmu_state_deserialize(const uint8_t *bytes, size_t size, SavedState *saved,
+                          char *problem, size_t problem_size)
+{
+    if (check_header(bytes, size, problem, problem_size)) return 1;
+    SavedState decoded;
+    memset(&decoded, 0, sizeof decoded);
+    Codec c = {.in = bytes, .at = HEADER_SIZE, .size = size - CHECKSUM_SIZE};
+    codec_fields(&c, &decoded);
+    if (c.overrun || c.at != size - CHECKSUM_SIZE)
+        return fail(problem, problem_size, "malformed state fields");
+    if (fmu_state_validate(&decoded, problem, problem_size)) return 1;
+    decoded.magic = FMU_STATE_MAGIC;
+    *saved = decoded;
+    return 0;
+}

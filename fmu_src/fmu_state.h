@@ -1,0 +1,78 @@
+/*
+ * The FMU state: what fmi2GetFMUstate saves, its byte form for fmi2SerializeFMUstate,
+ * and the checks that make a restored state safe to run. Independent of the FMI
+ * instance; fmi2_cosim.c joins it to the instance and its logger.
+ */
+#ifndef QUARTERBIKE_FMU_STATE_H
+#define QUARTERBIKE_FMU_STATE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "simulation.h"
+
+/* FMI 2.0 co-simulation states, as bits so that each function names the set it allows. */
+typedef enum {
+    PHASE_INSTANTIATED = 1 << 0,
+    PHASE_INITIALIZATION = 1 << 1,
+    PHASE_STEP_COMPLETE = 1 << 2,
+    PHASE_STEP_FAILED = 1 << 3,
+    PHASE_TERMINATED = 1 << 4,
+    PHASE_ERROR = 1 << 5
+} Phase;
+
+#define ANY_PHASE (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEP_COMPLETE | \
+                   PHASE_STEP_FAILED | PHASE_TERMINATED | PHASE_ERROR)
+#define AFTER_INSTANTIATION (ANY_PHASE & ~PHASE_INSTANTIATED)
+#define BEFORE_START (PHASE_INSTANTIATED | PHASE_INITIALIZATION)
+
+/* The part of an instance that fmi2GetFMUstate saves. */
+typedef struct {
+    Phase phase;
+    Simulation sim;
+    double start_time;
+    int started;            /* sim holds the initial state for the current parameters */
+} Snapshot;
+
+/* Which terrain table a state was saved with: the table itself stays with the instance. */
+typedef struct {
+    int in_use;
+    uint64_t checksum;
+    uint64_t rows;
+} TableIdentity;
+
+/* The in-memory FMU state handed to the host. magic tells a live state from anything
+ * else; owner is the instance whose allocator made it. */
+typedef struct {
+    uint64_t magic;
+    const void *owner;
+    Snapshot snapshot;      /* snapshot.sim.table is always NULL here */
+    TableIdentity table;
+} SavedState;
+
+#define FMU_STATE_MAGIC UINT64_C(0x5142464d55535431)   /* "QBFMUST1" */
+
+/* Fill saved from the instance's snapshot (whose sim.table, if set, is the table in use). */
+void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const void *owner);
+
+/* 0 when saved is a valid state for this build, else fills problem with the reason. */
+int fmu_state_validate(const SavedState *saved, char *problem, size_t problem_size);
+
+/* 0 when the state's table (if any) is the table loaded in the instance (NULL: none). */
+int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
+                            char *problem, size_t problem_size);
+
+/* The byte form: its size is fixed for a build. */
+size_t fmu_state_serialized_size(void);
+void fmu_state_serialize(const SavedState *saved, uint8_t *bytes);
+
+/* Decode and validate; 0 on success (saved then has the magic, owner NULL).
+ * On failure saved is untouched. */
+int fmu_state_deserialize(const uint8_t *bytes, size_t size, SavedState *saved,
+                          char *problem, size_t problem_size);
+
+/* Rewrite the trailing checksum after the other bytes changed (tests and fuzzing use it
+ * to reach the field checks behind the checksum). */
+void fmu_state_reseal(uint8_t *bytes, size_t size);
+
+#endif
