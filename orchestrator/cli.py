@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import sys
 import time
 from pathlib import Path
@@ -12,6 +13,16 @@ import pandas as pd
 
 from . import design, terrain
 from .evaluation import EvaluationSettings, SolverSettings, parse_seed_list
+
+
+def positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -79,21 +90,41 @@ QUICK = {"study.budget": 60, "study.name": "quick", "evaluation.seeds": [1, 2, 3
 
 
 def command_run(args) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: a study needs at least 1 worker process; "
+                         f"leave --workers out for one per core")
+    study = None
+    try:
+        study = _open_study(args)
+        return _run_study(study, args)
+    except KeyboardInterrupt:               # Ctrl-C: the pool is stopped, the saved rows are kept
+        hint = f"; continue with `run --resume {study.directory}`" if study else ""
+        print(f"interrupted{hint}", file=sys.stderr)
+        return 130
+    finally:
+        if study is not None:
+            study.close()
+
+
+def _open_study(args):
+    """The study to resume (checked and locked), or a new one from the config and flags."""
     from . import config
     from .study import Study
     if args.resume:
         if args.config or args.quick or args.budget or args.name or args.trials:
             raise ValueError("--resume continues a study with its saved config.toml; "
                              "drop --config, --quick, --budget, --trials and --name")
-        study = Study.open(args.resume)
-    else:
-        overrides = dict(QUICK) if args.quick else {}
-        for key, value in (("study.budget", args.budget), ("study.trials", args.trials),
-                           ("study.name", args.name), ("study.output_dir", args.out)):
-            if value is not None:
-                overrides[key] = value
-        resolved = config.load(args.config, overrides)
-        study = Study.create(resolved, Path(resolved["study"]["output_dir"]) / resolved["study"]["name"])
+        return Study.open(args.resume)
+    overrides = dict(QUICK) if args.quick else {}
+    for key, value in (("study.budget", args.budget), ("study.trials", args.trials),
+                       ("study.name", args.name), ("study.output_dir", args.out)):
+        if value is not None:
+            overrides[key] = value
+    resolved = config.load(args.config, overrides)
+    return Study.create(resolved, Path(resolved["study"]["output_dir"]) / resolved["study"]["name"])
+
+
+def _run_study(study, args) -> int:
     s = study.config["study"]
     workers = args.workers if args.workers is not None else (s["workers"] or None)
     scheduler = args.scheduler if args.scheduler is not None else s["scheduler"]
@@ -144,8 +175,8 @@ def command_compare(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m orchestrator",
-                                     description="Tune a quarter-bike suspension by simulation.")
+    parser = OneLineErrorParser(prog="python -m orchestrator",
+                                description="Tune a quarter-bike suspension by simulation.")
     commands = parser.add_subparsers(dest="command", required=True)
 
     sim = commands.add_parser("simulate", help="score one design and write its traces and figures")
@@ -158,8 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="terrain seeds to score on (default: 1-20)")
     sim.add_argument("--trace-seeds", type=parse_seeds,
                      help="seeds to record traces and figures for (default: the first scored seed)")
-    sim.add_argument("--trace-interval", type=float, default=1e-3, help="trace sample interval, s")
-    sim.add_argument("--duration", type=float, default=10.0, help="run length, s (default: 10)")
+    sim.add_argument("--trace-interval", type=positive, default=1e-3, help="trace sample interval, s")
+    sim.add_argument("--duration", type=positive, default=10.0, help="run length, s (default: 10)")
     sim.add_argument("--start-mode", choices=("equilibrium", "unloaded"), default="equilibrium")
     sim.add_argument("--rtol", type=float, help="integrator relative tolerance")
     sim.add_argument("--max-steps", type=int, help="integrator steps allowed per run")
@@ -199,18 +230,60 @@ def build_parser() -> argparse.ArgumentParser:
     ter = commands.add_parser("terrain", help="export a seed's terrain table as CSV for any FMI tool")
     ter.add_argument("--seed", type=int, required=True)
     ter.add_argument("--out", required=True, help="CSV to write (time,y_ground)")
-    ter.add_argument("--duration", type=float, default=10.0)
-    ter.add_argument("--speed", type=float, default=5.0, help="horizontal speed, m/s")
+    ter.add_argument("--duration", type=positive, default=10.0, help="run length, s (default: 10)")
+    ter.add_argument("--speed", type=positive, default=5.0, help="horizontal speed, m/s (default: 5)")
     ter.add_argument("--full-resolution", action="store_true",
                      help="every 0.1 ms sample instead of the 1 ms table the FMU is given")
     ter.set_defaults(run=command_terrain)
     return parser
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """Usage errors as one `error:` line, like every other error of the command line."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} (see `{self.prog} --help`)\n")
+
+
+# What to do about an OS error, by errno.
+OS_ERROR_ADVICE = {
+    errno.ENOSPC: "free some disk space and run again",
+    errno.EDQUOT: "free some of your disk quota and run again",
+    errno.EROFS: "the file system is read-only: make it writable or choose another location",
+    errno.EACCES: "check its permissions, or choose another location",
+    errno.EPERM: "check its permissions, or choose another location",
+    errno.EISDIR: "that is a folder: give a file name",
+    errno.ENOTDIR: "part of that path is a file, not a folder: choose another location",
+    errno.EEXIST: "a file of that name is in the way: give a folder, or remove the file",
+    errno.ENOENT: "check the path",
+}
+WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS}
+RESUME_HINT = "; the rows saved so far are kept: continue with `run --resume <study folder>`"
+
+
+def os_error_text(error: OSError) -> str:
+    """`<what> '<path>': <strerror>; <what to do>`, or our own message when there is no path."""
+    if error.filename is None:
+        return str(error)
+    what = "cannot write" if error.errno in WRITE_ERRNOS else "cannot use"
+    text = f"{what} '{error.filename}': {error.strerror}"
+    advice = OS_ERROR_ADVICE.get(error.errno)
+    return f"{text}; {advice}" if advice else text
+
+
 def main(argv=None) -> int:
+    """Run a command; every expected failure is one `error:` line on stderr and exit status 2,
+    Ctrl-C is `interrupted` and 130."""
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as error:
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except OSError as error:
+        resumable = args.command == "run" and error.errno in WRITE_ERRNOS
+        print(f"error: {os_error_text(error)}{RESUME_HINT if resumable else ''}", file=sys.stderr)
+        return 2
+    except (ValueError, RuntimeError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

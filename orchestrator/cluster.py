@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import signal
 import tempfile
 import threading
 import time
@@ -78,6 +79,19 @@ def make_plugin(settings: EvaluationSettings, terrain_dir, fmu_path=None):
             shutil.rmtree(self.directory, ignore_errors=True)
 
     return EvaluatorPlugin()
+
+
+def ignore_ctrl_c_plugin():
+    """A LocalCluster's workers share the terminal's process group, so Ctrl-C reaches them
+    too: they leave it to the study, which closes the cluster (no traceback per worker)."""
+    distributed = _distributed()
+
+    class IgnoreCtrlC(distributed.WorkerPlugin):
+        def setup(self, worker):
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    return IgnoreCtrlC()
 
 
 def run_batch(calls):
@@ -177,6 +191,8 @@ def dask_executor(scheduler: str, settings: EvaluationSettings, terrain_dir, fmu
         except OSError as error:
             raise RuntimeError(f"cannot reach the Dask scheduler at {target}: {error}") from None
     try:
+        if cluster is not None:
+            client.register_plugin(ignore_ctrl_c_plugin(), name=f"{PLUGIN_NAME}-ignore-ctrl-c")
         client.register_plugin(make_plugin(settings, terrain_dir, fmu_path), name=PLUGIN_NAME)
         executor = DaskExecutor(client)
         yield executor

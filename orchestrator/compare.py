@@ -26,6 +26,7 @@ import pandas as pd
 from . import design, evaluation, rider
 from .evaluation import EvaluationSettings
 from .report import OPTIMIZER_ORDER, load_study, markdown_table, weighting_text
+from .results import naming
 
 __all__ = ["CompareResult", "TUNING_COLUMNS", "format_comparison", "load_tunings", "run_compare"]
 
@@ -361,12 +362,18 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
         lost = [label for label, s in zip(table["label"], statics) if s is None]
         notes.append("no static equilibrium (unphysical design or a failed FMU call) for: " + ", ".join(lost))
     result = CompareResult(table, [], out_dir, rescore_seeds, scoring, notes)
-    table.to_csv(out_dir / "comparison.csv", index=False)
+    with naming(out_dir):    # pandas' and matplotlib's failed writes name no file
+        _write_outputs(result)
+    return result
+
+
+def _write_outputs(result: CompareResult) -> None:
+    out_dir = result.out_dir
+    result.table.to_csv(out_dir / "comparison.csv", index=False)
     result.paths.append(out_dir / "comparison.csv")
     (out_dir / "comparison.md").write_text(_markdown(result), encoding="utf-8")
     result.paths.append(out_dir / "comparison.md")
     result.paths.append(plot_comparison(result, out_dir / "comparison.png"))
-    return result
 
 
 # --------------------------------------------------------------------------- output

@@ -8,6 +8,8 @@ study can be resumed or repeated from its folder alone.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -146,7 +148,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
         "budget": (640, count(1)),
         "trials": (1, count(1)),
         "seed": (0, count(0)),
-        "workers": (0, count(0)),
+        "workers": (0, count(0)),          # 0: one per core
         "scheduler": ("", scheduler),
         "fmu": ("", text),
         "weightings": (PAPER_WEIGHTINGS, weightings),
@@ -256,6 +258,9 @@ def load(path: str | Path | None, overrides: dict | None = None) -> dict:
                 given = tomllib.load(f)
         except FileNotFoundError:
             raise ConfigError(f"config file '{path}' does not exist") from None
+        except OSError as error:
+            raise ConfigError(f"cannot read config file '{path}': {error.strerror}; "
+                              "give a readable TOML file") from None
         except tomllib.TOMLDecodeError as error:
             raise ConfigError(f"config file '{path}' is not valid TOML: {error}") from None
     for dotted, value in (overrides or {}).items():
@@ -328,3 +333,42 @@ def save(c: dict, path: str | Path) -> Path:
     path = Path(path)
     path.write_text(to_toml(c))
     return path
+
+
+# ---- Fingerprint: what a resumed study must keep ---------------------------------------------
+
+# Keys that say where and how a study runs, not what it computes: a resumed study may change them.
+RUN_ONLY_KEYS = frozenset({"study.name", "study.output_dir", "study.workers", "study.scheduler",
+                           "study.fmu", "study.trace_seed", "evaluation.run_time_limit"})
+
+
+def flatten(c: dict, prefix: str = "") -> dict[str, Any]:
+    """{'study.budget': 640, 'optimizers.gps.step': [...], ...}"""
+    flat = {}
+    for key, value in c.items():
+        if isinstance(value, dict):
+            flat.update(flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def result_settings(c: dict) -> dict[str, Any]:
+    """The settings that decide a study's rows."""
+    return {k: v for k, v in flatten(c).items() if k not in RUN_ONLY_KEYS}
+
+
+def fingerprint(c: dict) -> str:
+    """Changes with every setting that can change a row of the study."""
+    return hashlib.sha256(json.dumps(result_settings(c), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def differences(old: dict, new: dict) -> list[str]:
+    """'key old -> new' for every result setting that differs (JSON and TOML lists compare equal)."""
+    before, after = result_settings(old), result_settings(new)
+
+    def shown(values, key):
+        return _toml_value(values[key]) if key in values else "(absent)"
+
+    return [f"{key} {shown(before, key)} -> {shown(after, key)}" for key in sorted(set(before) | set(after))
+            if key not in before or key not in after or json.dumps(before[key]) != json.dumps(after[key])]

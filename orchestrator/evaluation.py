@@ -251,7 +251,8 @@ def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=No
 
 
 def evaluate_points(pool, points) -> list[PointResult]:
-    """Score points on the pool; a lost worker makes that point a recorded failure."""
+    """Score points on the pool; a point that hung, or killed its worker on every attempt,
+    becomes a recorded failure."""
     from .workers import WorkerLost
     futures = [pool.submit(evaluate_in_worker, design.as_vector(x)) for x in points]
     results = []

@@ -32,7 +32,7 @@ from scipy import stats
 
 from . import design
 from .config import PAPER_ORDER
-from .results import EVALUATION_COLUMNS, RUN_COLUMNS
+from .results import EVALUATION_COLUMNS, RUN_COLUMNS, naming
 
 __all__ = [
     "ALPHA",
@@ -758,10 +758,15 @@ def _expected_runs(study: Study) -> int | None:
 def write_reports(study_dir, rank_method: str = "dense") -> list[Path]:
     """Regenerate every report of the study in ``study_dir/reports/``; returns the paths
     written. Raises NotAStudyError when ``study_dir`` has no evaluations.csv."""
-    from . import plots
     study = load_study(study_dir)
     out = study.directory / "reports"
     out.mkdir(parents=True, exist_ok=True)
+    with naming(out):        # pandas' and matplotlib's failed writes name no file
+        return _write_all(study, out, rank_method)
+
+
+def _write_all(study: Study, out: Path, rank_method: str) -> list[Path]:
+    from . import plots
     notes = list(study.notes)
     written: list[Path] = []
 

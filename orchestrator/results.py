@@ -1,7 +1,8 @@
 """The study's CSV files: their columns, and writing and reading them safely.
 
-evaluations.csv gets one row per objective call, appended and flushed as the call is
-told to its optimizer, so a killed study loses at most the row being written. Floats
+evaluations.csv gets one row per objective call, appended as the call is told to its
+optimizer, so a killed study loses at most the row being written; a write that fails (disk
+full, file system gone read-only) is cut back off, so the file never ends in half a row. Floats
 are written with repr(), which round-trips exactly: a resumed study replays the very
 scores its optimizers saw. When a study finishes (or resumes) the file is rewritten in
 canonical order (run, then call), so the same config gives the same file however many
@@ -10,8 +11,10 @@ workers ran it. See docs/reading_results.md for the meaning of every column.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 from . import design
@@ -54,24 +57,55 @@ def _parse(column: str, text: str):
     return float(text)
 
 
+@contextmanager
+def naming(path: str | Path):
+    """OS errors raised inside carry `path` when they name no file (a failed write to an
+    open file does not), so that the user is told which file or folder failed."""
+    try:
+        yield
+    except OSError as error:
+        if error.filename is None and error.errno is not None:
+            raise OSError(error.errno, error.strerror, str(path)) from error
+        raise
+
+
+def _csv_line(fields) -> bytes:
+    text = io.StringIO()
+    csv.writer(text).writerow(fields)
+    return text.getvalue().encode("utf-8")
+
+
 class CsvLog:
-    """Append rows to a CSV, header first if the file is new, flushed after every row."""
+    """Append rows to a CSV, header first if the file is new, each row written whole or
+    not at all: a write that fails part way is truncated back off before the error goes on."""
 
     def __init__(self, path: str | Path, columns):
         self.path, self.columns = Path(path), tuple(columns)
-        new = not self.path.exists() or self.path.stat().st_size == 0
-        self._file = open(self.path, "a", newline="")
-        self._writer = csv.writer(self._file)
-        if new:
-            self._writer.writerow(self.columns)
-            self._file.flush()
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            if os.fstat(self._fd).st_size == 0:
+                self._append(_csv_line(self.columns))
+        except OSError:
+            os.close(self._fd)
+            raise
 
     def write(self, row: dict) -> None:
-        self._writer.writerow([_format(row[c]) for c in self.columns])
-        self._file.flush()
+        self._append(_csv_line([_format(row[c]) for c in self.columns]))
+
+    def _append(self, line: bytes) -> None:
+        size, written = os.fstat(self._fd).st_size, 0
+        with naming(self.path):
+            try:
+                while written < len(line):
+                    written += os.write(self._fd, line[written:])
+            except OSError:
+                with suppress(OSError):         # if even this fails, read_rows drops the half row
+                    if os.fstat(self._fd).st_size != size:
+                        os.ftruncate(self._fd, size)
+                raise
 
     def close(self) -> None:
-        self._file.close()
+        os.close(self._fd)
 
     def __enter__(self):
         return self
@@ -81,13 +115,16 @@ class CsvLog:
 
 
 def read_rows(path: str | Path, columns) -> list[dict]:
-    """Every complete, well-formed row. A last line cut short by a kill is dropped;
-    damage anywhere else is an error naming the line."""
+    """Every complete, well-formed row. A last line cut short (by a kill, or a failed write:
+    malformed, or without its line end) is dropped; damage anywhere else is an error naming
+    the line."""
     path = Path(path)
     if not path.exists():
         return []
-    with open(path, newline="") as f:
-        lines = list(csv.reader(f))
+    with open(path, newline="", encoding="utf-8") as f:
+        text = f.read()
+    lines = list(csv.reader(io.StringIO(text)))
+    cut_short = lines.pop() if lines and not text.endswith("\n") else None
     if not lines:
         return []
     if tuple(lines[0]) != tuple(columns):
@@ -100,22 +137,28 @@ def read_rows(path: str | Path, columns) -> list[dict]:
                 raise ValueError(f"{len(fields)} fields instead of {len(columns)}")
             rows.append({c: _parse(c, v) for c, v in zip(columns, fields)})
         except ValueError as error:
-            if number == len(lines):          # the row in flight when the study was killed
+            if number == len(lines) and cut_short is None:   # the row in flight at a kill
                 break
             raise ValueError(f"{path} line {number}: {error}") from None
     return rows
 
 
 def write_rows(path: str | Path, columns, rows) -> Path:
-    """Write the whole file at once (via a temporary file, so a reader never sees half)."""
+    """Write the whole file at once, via a temporary file: a reader never sees half of it,
+    and a failed write leaves the old file as it was."""
     path = Path(path)
     partial = path.with_name(f".{path.name}.partial")
-    with open(partial, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow([_format(row[c]) for c in columns])
-    os.replace(partial, path)
+    try:
+        with naming(path), open(partial, "w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f)
+            writer.writerow(columns)
+            for row in rows:
+                writer.writerow([_format(row[c]) for c in columns])
+        os.replace(partial, path)
+    except OSError:
+        with suppress(OSError):
+            partial.unlink(missing_ok=True)
+        raise
     return path
 
 

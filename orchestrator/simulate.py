@@ -10,6 +10,7 @@ import pandas as pd
 
 from . import design, evaluation, rider
 from .evaluation import EvaluationSettings, PointResult
+from .results import naming
 
 WEIGHTINGS = ((1.0, 0.0), (0.5, 0.5), (0.0, 1.0))
 
@@ -26,8 +27,6 @@ def simulate_in_worker(x, trace_seeds, trace_interval) -> SimulationReport:
     """Runs inside a pool worker (its evaluator is loaded): score, then trace."""
     evaluator = evaluation.worker_evaluator()
     point = evaluator.evaluate(x)
-    if design.unphysical_reason(x):
-        return SimulationReport(point, {}, {}, {})
     static = evaluator.static_outputs(x)
     traces = {seed: evaluator.run(x, seed, trace_interval).trace for seed in trace_seeds}
     summary = {**rider.static_summary(x, static, evaluator.settings.model.m1),
@@ -37,8 +36,12 @@ def simulate_in_worker(x, trace_seeds, trace_interval) -> SimulationReport:
 
 def run(x, settings: EvaluationSettings, out_dir: str | Path, trace_seeds, trace_interval: float,
         fmu_path=None) -> SimulationReport:
-    """Score x on settings.seeds, trace trace_seeds, and write everything to out_dir."""
+    """Score x on settings.seeds, trace trace_seeds, and write everything to out_dir.
+    A design violating a sign constraint is a ValueError: there is nothing to simulate."""
     from .workers import WorkerLost
+    unphysical = design.unphysical_reason(x)
+    if unphysical:
+        raise ValueError(f"unphysical design, not simulated: {unphysical}")
     out_dir = Path(out_dir)
     with evaluation.make_pool(settings, out_dir / "terrain", fmu_path, workers=1) as pool:
         try:
@@ -68,6 +71,11 @@ def summary_rows(report: SimulationReport) -> list[tuple[str, object]]:
 
 
 def write(report: SimulationReport, settings: EvaluationSettings, out_dir: Path) -> None:
+    with naming(out_dir):    # pandas' and matplotlib's failed writes name no file
+        _write_files(report, settings, out_dir)
+
+
+def _write_files(report: SimulationReport, settings: EvaluationSettings, out_dir: Path) -> None:
     from . import plots
     out_dir.mkdir(parents=True, exist_ok=True)
     seed_table(report.point).to_csv(out_dir / "scores.csv", index=False)
@@ -98,5 +106,6 @@ def format_report(report: SimulationReport, out_dir: Path) -> str:
         traced = ", ".join(map(str, report.traces)) or "none"
         lines.append(f"on the bike (dynamic values over traced seeds: {traced}):")
         lines.append(rider.format_summary(report.summary))
-    lines.append(f"written to {out_dir}/ (scores.csv, summary.csv, traces/, figures/)")
+    written = "scores.csv, summary.csv" + (", traces/, figures/" if report.traces else "")
+    lines.append(f"written to {out_dir}/ ({written})")
     return "\n".join(lines)

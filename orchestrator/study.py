@@ -8,11 +8,17 @@ an Executor, and tells a run its scores once its whole batch is back. Points tha
 several runs ask for at once are simulated once.
 
 A killed study resumes from its folder: the saved scores are replayed into fresh
-searches (they are deterministic given their seed), which then carry on.
+searches (they are deterministic given their seed), which then carry on. Resuming first
+checks that the folder's config.toml is still the one the rows were made with (its
+fingerprint, recorded at creation) and that the rows fit it, so results are never mixed.
+One process at a time runs a study: it holds DIR/.lock (flock) while it runs.
 """
 from __future__ import annotations
 
+import fcntl
+import json
 import math
+import os
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,8 +35,38 @@ from .progress import StudyProgress
 TRACE_INTERVAL = 1e-3
 
 
+FINGERPRINT_FILE = "fingerprint.json"
+LOCK_FILE = ".lock"
+
+
 class StudyExists(RuntimeError):
     pass
+
+
+class StudyBusy(RuntimeError):
+    """Another process holds the study's lock."""
+
+
+class StudyLock:
+    """DIR/.lock held with flock: the OS releases it when the process ends, however it
+    ends, so a killed study never leaves a stale lock. The file holds the holder's pid."""
+
+    def __init__(self, directory: Path):
+        self._file = open(directory / LOCK_FILE, "a+")
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._file.seek(0)
+            holder = self._file.read().strip() or "unknown"
+            self._file.close()
+            raise StudyBusy(f"study {directory} is being run by another process (pid {holder}); "
+                            f"wait for it to finish") from None
+        self._file.truncate(0)
+        self._file.write(f"{os.getpid()}\n")
+        self._file.flush()
+
+    def release(self) -> None:
+        self._file.close()
 
 
 def point_key(x) -> tuple[float, ...]:
@@ -78,6 +114,20 @@ class Study:
         self.settings = study_config.settings_of(resolved_config)
         self.specs = study_config.runs_of(resolved_config)
         self.cache: dict[tuple, CachedPoint] = {}
+        self._lock: StudyLock | None = None
+        self._restored: dict[str, Run] | None = None     # the resumed runs, checked by open()
+
+    def close(self) -> None:
+        """Let another process run the study."""
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
     # ---- files ---------------------------------------------------------------------------
 
@@ -89,44 +139,70 @@ class Study:
     def terrain_dir(self) -> Path:
         return self.directory / "terrain"
 
+    @property
+    def fingerprint_path(self) -> Path:
+        return self.directory / FINGERPRINT_FILE
+
     @classmethod
     def create(cls, resolved_config: dict, directory: str | Path) -> "Study":
+        """A new study in directory, locked by this process until close()."""
         directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        lock = StudyLock(directory)
         if (directory / "evaluations.csv").exists():
+            lock.release()
             raise StudyExists(f"{directory} already holds a study: resume it with "
                               f"`run --resume {directory}`, or choose another study name")
-        directory.mkdir(parents=True, exist_ok=True)
-        study_config.save(resolved_config, directory / "config.toml")
-        return cls(resolved_config, directory)
+        saved = study_config.load(study_config.save(resolved_config, directory / "config.toml"))
+        study = cls(resolved_config, directory)
+        study._record_fingerprint(saved)        # as a resume will read it back
+        study._lock = lock
+        return study
 
     @classmethod
     def open(cls, directory: str | Path) -> "Study":
+        """The study in directory, checked for resuming and locked by this process until close()."""
         directory = Path(directory)
         if not (directory / "config.toml").is_file():
             raise FileNotFoundError(f"{directory} is not a study folder: it has no config.toml "
                                     f"(start a study with `python -m orchestrator run`)")
-        return cls(study_config.load(directory / "config.toml"), directory)
+        lock = StudyLock(directory)
+        try:
+            study = cls(study_config.load(directory / "config.toml"), directory)
+            recorded = study._check_fingerprint()
+            study._restored = study._restore()
+            if not recorded:
+                study._record_fingerprint(study.config)
+        except BaseException:
+            lock.release()
+            raise
+        study._lock = lock
+        return study
 
     # ---- running -------------------------------------------------------------------------
 
     def run(self, executor: Executor, progress: bool | None = None) -> list[dict]:
         """Run (or finish) every run; returns the runs.csv rows."""
-        runs = self._restore()
+        runs = self._restored if self._restored is not None else self._restore()
+        self._restored = None
+        self._rewrite(runs)
         bar = StudyProgress(runs, self.config["study"]["budget"], enabled=progress)
         in_flight: dict[tuple, Future] = {}
-        with results.CsvLog(self.evaluations_path, results.EVALUATION_COLUMNS) as log:
-            waiting = [r for r in runs.values() if not r.search.done]
-            while waiting or in_flight:
-                for run in waiting:
-                    if run.batch is None:
-                        self._ask(run, executor, in_flight)
-                for run in [r for r in waiting if r.batch is not None and self._answered(r)]:
-                    self._tell(run, log)
-                    bar.update(run)
-                waiting = [r for r in waiting if not r.search.done]
-                if in_flight and not any(r.batch is not None and self._answered(r) for r in waiting):
-                    self._collect(in_flight, bar)
-        bar.close()
+        try:
+            with results.CsvLog(self.evaluations_path, results.EVALUATION_COLUMNS) as log:
+                waiting = [r for r in runs.values() if not r.search.done]
+                while waiting or in_flight:
+                    for run in waiting:
+                        if run.batch is None:
+                            self._ask(run, executor, in_flight)
+                    for run in [r for r in waiting if r.batch is not None and self._answered(r)]:
+                        self._tell(run, log)
+                        bar.update(run)
+                    waiting = [r for r in waiting if not r.search.done]
+                    if in_flight and not any(r.batch is not None and self._answered(r) for r in waiting):
+                        self._collect(in_flight, bar)
+        finally:
+            bar.close()
         return self._finish(runs, executor)
 
     def _ask(self, run: Run, executor: Executor, in_flight: dict) -> None:
@@ -195,7 +271,8 @@ class Study:
                               **spec.hyperparameters)
 
     def _restore(self) -> dict[str, Run]:
-        """Fresh searches, fed the scores already saved; the cache refilled from the rows."""
+        """Fresh searches, fed the scores already saved; the cache refilled from the rows.
+        Rows that do not fit the config are an error: nothing is dropped but a cut batch."""
         saved = results.read_rows(self.evaluations_path, results.EVALUATION_COLUMNS)
         by_run: dict[str, list[dict]] = {}
         for row in saved:
@@ -205,18 +282,71 @@ class Study:
                 row["failed_seeds"], row["reason"], row["wall_time"]))
         unknown = set(by_run) - {s.run_id for s in self.specs}
         if unknown:
-            raise ValueError(f"{self.evaluations_path} has rows of run {sorted(unknown)[0]}, "
-                             f"which the study's config.toml does not define")
+            self._refuse_rows(f"there are rows of run {sorted(unknown)[0]}, which config.toml does not define")
         runs = {}
         for spec in self.specs:
             rows = sorted(by_run.get(spec.run_id, []), key=lambda r: r["call"])
+            self._check_rows(spec, rows)
             search = self._new_search(spec)
             points = np.array([[r[n] for n in design.NAMES] for r in rows]).reshape(-1, design.DIMENSION)
-            used = search.replay([r["score"] for r in rows], points)
+            try:
+                used = search.replay([r["score"] for r in rows], points)
+            except ValueError as error:
+                self._refuse_rows(f"run {spec.run_id} does not replay under config.toml ({error})")
             kept = rows[:used]                  # a batch cut short by the kill is asked again
+            cut = rows[used:]
+            if cut and (search.done or any(r["batch"] != cut[0]["batch"] for r in cut)
+                        or (kept and kept[-1]["batch"] == cut[0]["batch"])):
+                self._refuse_rows(f"run {spec.run_id} has {len(cut)} saved calls that its optimizer "
+                                  f"does not ask under config.toml")
             runs[spec.run_id] = Run(spec, search, kept, batch_index=kept[-1]["batch"] if kept else 0)
-        self._rewrite(runs)
         return runs
+
+    def _check_rows(self, spec: RunSpec, rows: list[dict]) -> None:
+        """The saved calls of a run fit its spec and the budget, numbered 1, 2, ... once each."""
+        budget = self.config["study"]["budget"]
+        calls = [r["call"] for r in rows]
+        misplaced = next((i for i, call in enumerate(calls, 1) if call != i), None)
+        if misplaced is not None:
+            self._refuse_rows(f"run {spec.run_id} has call {calls[misplaced - 1]} where call {misplaced} "
+                              f"belongs (two processes wrote the file, or it was edited)")
+        if len(rows) > budget:
+            self._refuse_rows(f"run {spec.run_id} has {len(rows)} calls, more than study.budget = "
+                              f"{budget} of config.toml")
+        expected = {"optimizer": spec.optimizer, "w_gf": spec.weights[0], "w_rc": spec.weights[1],
+                    "trial": spec.trial, "seed": spec.seed}
+        for column, value in expected.items():
+            wrong = next((r[column] for r in rows if r[column] != value), None)
+            if wrong is not None:
+                self._refuse_rows(f"run {spec.run_id} has rows with {column} = {wrong}, but "
+                                  f"config.toml gives {value}")
+
+    def _refuse_rows(self, problem: str) -> None:
+        raise ValueError(f"cannot resume: in {self.evaluations_path}, {problem}; restore the config.toml "
+                         f"the rows were made with, or start a new study with "
+                         f"`run --config {self.directory / 'config.toml'} --name NEW`")
+
+    def _record_fingerprint(self, saved_config: dict) -> None:
+        record = {"fingerprint": study_config.fingerprint(saved_config), "config": saved_config}
+        self.fingerprint_path.write_text(json.dumps(record, indent=1) + "\n")
+
+    def _check_fingerprint(self) -> bool:
+        """Refuse a config.toml changed since the study began; False if none was recorded
+        (a study made before fingerprints: its rows are then the only reference)."""
+        if not self.fingerprint_path.exists():
+            return False
+        try:
+            recorded = json.loads(self.fingerprint_path.read_text())
+            original, fingerprint = recorded["config"], recorded["fingerprint"]
+        except (ValueError, KeyError, TypeError) as error:
+            raise ValueError(f"{self.fingerprint_path} is damaged ({error}); delete it to check the "
+                             f"study against its rows only") from None
+        if fingerprint != study_config.fingerprint(self.config):
+            changes = study_config.differences(original, self.config) or ["the fingerprint"]
+            raise ValueError(f"cannot resume: {self.directory / 'config.toml'} was changed since the study "
+                             f"began ({', '.join(changes)}); put the old values back to resume, or start "
+                             f"a new study with `run --config {self.directory / 'config.toml'} --name NEW`")
+        return True
 
     # ---- finishing -----------------------------------------------------------------------
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .results import naming
+
 
 @dataclass(frozen=True)
 class TerrainSpec:
@@ -77,7 +79,8 @@ def write_table(path: str | Path, time: np.ndarray, height: np.ndarray) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = np.column_stack((time, height))
-    np.savetxt(path, data, delimiter=",", header="time,y_ground", comments="", fmt="%.17g")
+    with naming(path):      # numpy's failed writes name no file
+        np.savetxt(path, data, delimiter=",", header="time,y_ground", comments="", fmt="%.17g")
     return path
 
 

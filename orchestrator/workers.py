@@ -1,10 +1,13 @@
 """A process pool that survives its tasks: a concurrent.futures.Executor whose workers
 may crash or hang inside native code without taking the caller down.
 
-Each worker is a separate process. A task whose worker dies (a crash in the FMU) or runs
-past the pool's time limit (a hang) fails with WorkerLost; the worker is replaced and
-the other tasks go on. Workers run an initializer once, so expensive state (the loaded
-FMU, parsed terrain tables) lives as long as the worker.
+Each worker is a separate process. A task whose worker dies (a crash in the FMU, or the
+worker killed from outside) is run again on a fresh worker, up to `max_attempts` times in
+all; only then does it fail with WorkerLost, so a worker lost by accident changes no
+result. A task that runs past the pool's time limit (a hang) fails with WorkerLost at
+once: a rerun would hang again. Workers run an initializer once, so expensive state (the
+loaded FMU, parsed terrain tables) lives as long as the worker. Workers ignore SIGINT:
+Ctrl-C reaches the caller, which stops them.
 """
 from __future__ import annotations
 
@@ -12,22 +15,29 @@ import collections
 import itertools
 import multiprocessing
 import os
+import signal
 import threading
 import time
 import traceback
-from concurrent.futures import Executor, Future
+from concurrent.futures import CancelledError, Executor, Future
+from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
 
 class WorkerLost(RuntimeError):
-    """The worker running a task died or exceeded the time limit."""
+    """The worker running a task died too often or exceeded the time limit."""
 
 
 class WorkerStartFailed(RuntimeError):
     """A worker could not start (its initializer failed): no task can run."""
 
 
+class WorkerDiedStarting(WorkerStartFailed):
+    """A worker process died before it was ready (killed, or crashed in the initializer)."""
+
+
 def _worker_main(connection, initializer, initargs):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is the pool owner's to handle
     try:
         if initializer is not None:
             initializer(*initargs)
@@ -54,6 +64,21 @@ def _worker_main(connection, initializer, initargs):
             return
 
 
+@dataclass
+class _Task:
+    task_id: int
+    fn: object
+    args: tuple
+    kwargs: dict
+    future: Future
+    exit_codes: list = field(default_factory=list)   # of the workers that died running it
+
+    def drop(self) -> None:
+        """Resolve the future as cancelled, also when it had already started."""
+        if not self.future.cancel():
+            self.future.set_exception(CancelledError())
+
+
 class _Worker:
     def __init__(self, context, initializer, initargs):
         self.connection, child = context.Pipe()
@@ -61,7 +86,7 @@ class _Worker:
                                        daemon=True)
         self.process.start()
         child.close()
-        self.task = None            # (task_id, future) while busy
+        self.task: _Task | None = None      # while busy
         self.deadline = None
         self._await_ready()
 
@@ -70,7 +95,9 @@ class _Worker:
             problem = self.connection.recv()
         except (EOFError, OSError):
             self.process.join()
-            problem = f"the worker process exited with code {self.process.exitcode} while starting"
+            self.stop(kill=True)
+            raise WorkerDiedStarting(f"the worker process exited with code {self.process.exitcode} "
+                                     f"while starting")
         if problem is not None:
             self.stop(kill=True)
             raise WorkerStartFailed(problem)
@@ -91,48 +118,67 @@ class _Worker:
 
 
 class GuardedPool(Executor):
-    """Executor over worker processes with a per-task time limit (None: no limit)."""
+    """Executor over worker processes with a per-task time limit (None: no limit).
+
+    max_workers: None for one per core, else at least 1. max_attempts: how many workers
+    a task may kill before it fails with WorkerLost."""
 
     def __init__(self, max_workers: int | None = None, initializer=None, initargs=(),
-                 task_timeout: float | None = None, start_method: str = "spawn"):
+                 task_timeout: float | None = None, start_method: str = "spawn",
+                 max_attempts: int = 3):
+        if max_workers is not None and max_workers < 1:
+            raise ValueError(f"a pool needs at least 1 worker, got {max_workers}")
+        if max_attempts < 1:
+            raise ValueError(f"max_attempts must be at least 1, got {max_attempts}")
         self._context = multiprocessing.get_context(start_method)
         self._initializer, self._initargs = initializer, initargs
         self.task_timeout = task_timeout
+        self.max_attempts = max_attempts
         self.max_workers = max_workers or os.cpu_count() or 1
-        self._pending: collections.deque = collections.deque()
+        self._pending: collections.deque[_Task] = collections.deque()
         self._lock = threading.Lock()
         self._ids = itertools.count()
         self._wake_reader, self._wake_writer = self._context.Pipe(duplex=False)
         self._closing = False
+        self._abandoning = False           # stop the running tasks too
         self._workers = [self._spawn() for _ in range(self.max_workers)]
         self._thread = threading.Thread(target=self._dispatch, daemon=True)
         self._thread.start()
 
     def _spawn(self) -> _Worker:
-        return _Worker(self._context, self._initializer, self._initargs)
+        """A ready worker; a start killed from outside is tried again."""
+        for attempt in range(1, self.max_attempts + 1):
+            try:
+                return _Worker(self._context, self._initializer, self._initargs)
+            except WorkerDiedStarting:
+                if attempt == self.max_attempts:
+                    raise
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
         future = Future()
         with self._lock:
             if self._closing:
                 raise RuntimeError("cannot submit to a pool that is shut down")
-            self._pending.append((next(self._ids), fn, args, kwargs, future))
+            self._pending.append(_Task(next(self._ids), fn, args, kwargs, future))
         self._wake_writer.send(b"")
         return future
 
-    def shutdown(self, wait=True, *, cancel_futures=False):
+    def shutdown(self, wait=True, *, cancel_futures=False, stop_running=False):
+        """stop_running: kill the workers now; their tasks are cancelled (implies cancel_futures)."""
         with self._lock:
             self._closing = True
-            if cancel_futures:
+            self._abandoning = self._abandoning or stop_running
+            if cancel_futures or stop_running:
                 while self._pending:
-                    self._pending.popleft()[-1].cancel()
+                    self._pending.popleft().drop()
         self._wake_writer.send(b"")
         if wait:
             self._thread.join()
 
     def __exit__(self, exc_type, exc, traceback):
-        # Leaving on an error (Ctrl-C, a failed study): drop the queue, finish what runs.
-        self.shutdown(wait=True, cancel_futures=exc_type is not None)
+        # Leaving on an error (Ctrl-C, a failed study): nobody will read the results, so
+        # drop the queue and stop the running tasks at once.
+        self.shutdown(wait=True, stop_running=exc_type is not None)
         return False
 
     # ---- the dispatcher thread ---------------------------------------------------------
@@ -142,7 +188,7 @@ class GuardedPool(Executor):
             self._assign()
             busy = [w for w in self._workers if w.task]
             with self._lock:
-                if self._closing and not busy and not self._pending:
+                if self._abandoning or (self._closing and not busy and not self._pending):
                     break
             timeout = None
             deadlines = [w.deadline for w in busy if w.deadline is not None]
@@ -156,43 +202,72 @@ class GuardedPool(Executor):
             for worker in busy:
                 self._collect(worker, ready)
         for worker in self._workers:
-            worker.stop()
+            if worker.task:
+                worker.task.drop()
+            worker.stop(kill=self._abandoning)
 
     def _assign(self):
-        for worker in self._workers:
-            if worker.task:
-                continue
+        while True:
+            worker = next((w for w in self._workers if not w.task), None)
+            if worker is None:
+                return
             with self._lock:
-                if not self._pending:
+                if not self._pending or self._abandoning:
                     return
-                task_id, fn, args, kwargs, future = self._pending.popleft()
-            if not future.set_running_or_notify_cancel():
+                task = self._pending.popleft()
+            if not task.future.running() and not task.future.set_running_or_notify_cancel():
                 continue
-            worker.connection.send((task_id, fn, args, kwargs))
-            worker.task = (task_id, future)
+            try:
+                worker.connection.send((task.task_id, task.fn, task.args, task.kwargs))
+            except OSError:                   # the worker died while idle: not the task's fault
+                self._requeue(task)
+                self._retire(worker)
+                continue
+            worker.task = task
             worker.deadline = None if self.task_timeout is None else time.monotonic() + self.task_timeout
 
     def _collect(self, worker: _Worker, ready):
-        task_id, future = worker.task
+        task = worker.task
         if worker.connection in ready:
             try:
                 _, ok, value = worker.connection.recv()
             except (EOFError, OSError):
-                ok, value = False, None
+                pass
             else:
                 worker.task = worker.deadline = None
-                (future.set_result if ok else future.set_exception)(value)
+                (task.future.set_result if ok else task.future.set_exception)(value)
                 return
         if worker.connection in ready or worker.process.sentinel in ready:
             worker.process.join(timeout=1)
-            self._replace(worker, f"the worker process died (exit code {worker.process.exitcode})")
+            self._worker_died(worker, task)
         elif worker.deadline is not None and time.monotonic() >= worker.deadline:
-            self._replace(worker, f"the task exceeded the wall-clock limit of {self.task_timeout:g} s")
+            task.future.set_exception(WorkerLost(
+                f"the task exceeded the wall-clock limit of {self.task_timeout:g} s"))
+            self._retire(worker)
 
-    def _replace(self, worker: _Worker, reason: str):
-        _, future = worker.task
+    def _worker_died(self, worker: _Worker, task: _Task):
+        """Run the task again on a fresh worker, unless it has killed max_attempts of them."""
+        task.exit_codes.append(worker.process.exitcode)
+        if len(task.exit_codes) < self.max_attempts:
+            self._requeue(task)
+        else:
+            codes = ", ".join(map(str, task.exit_codes))
+            task.future.set_exception(WorkerLost(
+                f"the worker process died {len(task.exit_codes)} times (exit codes {codes})"))
+        self._retire(worker)
+
+    def _requeue(self, task: _Task):
+        """First in line: a rerun keeps its place ahead of the tasks submitted after it."""
+        with self._lock:
+            if self._abandoning:
+                task.drop()
+            else:
+                self._pending.appendleft(task)
+
+    def _retire(self, worker: _Worker):
+        """Stop the worker and put a fresh one in its place."""
+        worker.task = worker.deadline = None
         worker.stop(kill=True)
-        future.set_exception(WorkerLost(reason))
         try:
             self._workers[self._workers.index(worker)] = self._spawn()
         except WorkerStartFailed as error:
@@ -202,4 +277,4 @@ class GuardedPool(Executor):
                 with self._lock:
                     self._closing = True
                     while self._pending:
-                        self._pending.popleft()[-1].set_exception(error)
+                        self._pending.popleft().future.set_exception(error)

@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import os
+import signal
 import time
+from concurrent.futures import CancelledError
 
+import psutil
 import pytest
 
 from orchestrator.workers import GuardedPool, WorkerLost, WorkerStartFailed
@@ -71,3 +74,80 @@ def test_a_crashed_worker_is_replaced():
 def test_a_worker_that_cannot_start_is_a_clear_error():
     with pytest.raises(WorkerStartFailed, match="FileNotFoundError: no FMU here"):
         GuardedPool(1, initializer=refuse_to_start)
+
+
+def crash_until(counter, survive_at):
+    """Kills its worker until it has been started survive_at times, then returns the count."""
+    with open(counter, "a+") as f:
+        f.write("x")
+    attempts = len(open(counter).read())
+    if attempts < survive_at:
+        os._exit(3)
+    return attempts
+
+
+def interrupt_self():
+    os.kill(os.getpid(), signal.SIGINT)      # as Ctrl-C in the terminal reaches every worker
+    return "still here"
+
+
+def wait_until_dead(pid):
+    process = psutil.Process(pid)
+    while process.is_running() and process.status() != psutil.STATUS_ZOMBIE:
+        time.sleep(0.01)
+
+
+def is_gone(pid):
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def test_a_task_whose_worker_dies_is_run_again_on_a_fresh_worker(tmp_path):
+    with GuardedPool(1) as pool:
+        assert pool.submit(crash_until, tmp_path / "count", 3).result() == 3
+
+
+def test_a_task_that_kills_every_worker_fails_after_three_attempts(tmp_path):
+    with GuardedPool(1) as pool:
+        with pytest.raises(WorkerLost, match=r"died 3 times \(exit codes 3, 3, 3\)"):
+            pool.submit(crash_until, tmp_path / "count", 99).result()
+        assert len((tmp_path / "count").read_text()) == 3
+        assert pool.submit(square, 3).result() == 9
+
+
+def test_a_worker_killed_while_idle_costs_no_task_an_attempt():
+    with GuardedPool(1, max_attempts=1) as pool:
+        idle = pool.submit(pid).result()
+        os.kill(idle, signal.SIGKILL)
+        wait_until_dead(idle)
+        assert pool.submit(square, 4).result(timeout=60) == 16     # not a hung dispatcher
+        assert pool.submit(pid).result() != idle
+
+
+def test_workers_ignore_ctrl_c():
+    with GuardedPool(1) as pool:
+        assert pool.submit(interrupt_self).result() == "still here"
+
+
+def test_leaving_the_pool_on_an_error_stops_the_running_tasks():
+    pool = GuardedPool(1)
+    worker = pool.submit(pid).result()
+    hung = pool.submit(hang, 30)
+    queued = pool.submit(square, 2)
+    while not hung.running():
+        time.sleep(0.01)
+    with pytest.raises(KeyboardInterrupt):
+        with pool:
+            raise KeyboardInterrupt
+    with pytest.raises(CancelledError):
+        hung.result()
+    assert queued.cancelled()
+    assert is_gone(worker)
+
+
+@pytest.mark.parametrize("workers", [0, -1])
+def test_a_pool_needs_at_least_one_worker(workers):
+    with pytest.raises(ValueError, match="at least 1 worker"):
+        GuardedPool(workers)

@@ -1,5 +1,7 @@
 """Each algorithm on the test problems, and against the structure of the book's listing."""
 
+import math
+
 import numpy as np
 
 from orchestrator.design import PAPER_STEP
@@ -232,7 +234,9 @@ def firefly_reference(f, x0, step, p, rng, budget, beta=1.0, alpha=0.1):
             for b in pop:
                 if F(b) < F(a):
                     r = np.linalg.norm(b - a)
-                    a[:] += beta * np.exp(-(r**2)) * (b - a) + alpha * rng.standard_normal(n)
+                    # math.exp as in firefly.py: np.exp may differ from it in the last bit, and
+                    # over 640 calls that drift would hide or fake a pairing-order difference.
+                    a[:] += beta * math.exp(-(r**2)) * (b - a) + alpha * rng.standard_normal(n)
     return np.array(calls[:budget])
 
 

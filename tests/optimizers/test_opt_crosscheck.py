@@ -1,10 +1,11 @@
 """Cross-checks against reference implementations (scipy's Nelder-Mead, pycma)."""
 
+import cma  # a test dependency (pyproject [test]): a missing pycma fails, it does not skip
 import numpy as np
-
-from orchestrator.design import PAPER_STEP
 import pytest
 import scipy.optimize
+
+from orchestrator.design import PAPER_STEP
 
 from orchestrator.optimizers import cma_weights, minimize
 
@@ -48,7 +49,6 @@ def test_nelder_mead_matches_scipy_call_by_call(f, seed):
 
 def pycma_best(f, x0, sigma0, budget, seed):
     """pycma with its own defaults, stopped after exactly ``budget`` calls."""
-    cma = pytest.importorskip("cma")
     es = cma.CMAEvolutionStrategy(x0, sigma0, {"seed": seed, "verbose": -9, "tolfun": 0, "tolx": 0, "tolfunhist": 0})
     best, calls = np.inf, 0
     while calls < budget:
@@ -62,7 +62,6 @@ def pycma_best(f, x0, sigma0, budget, seed):
 
 
 def test_cma_constants_match_pycma_where_the_formulas_agree():
-    cma = pytest.importorskip("cma")
     es = cma.CMAEvolutionStrategy(np.zeros(8), 0.8, {"verbose": -9})
     ws, mu_eff, c_sigma, d_sigma, c_Sigma, c1, c_mu, E = cma_weights(10, 5, 8)
     assert es.popsize == 10 and es.sp.weights.mu == 5
