@@ -28,8 +28,9 @@ ROOT = Path(__file__).resolve().parent
 SOURCE_DIR = ROOT / "fmu_src"
 DEFAULT_OUTPUT = ROOT / "build" / "QuarterBike.fmu"
 MODEL_IDENTIFIER = "QuarterBike"
-C_SOURCES = ["fmi2_cosim.c", "simulation.c", "model.c", "dopri5.c", "terrain_table.c", "variables.c",
-             "resource_uri.c", "fmu_state.c"]
+# One run without FMI (what bench/c_loop.c links), then the FMI layer around it.
+SIMULATION_SOURCES = ["simulation.c", "model.c", "dopri5.c", "terrain_table.c", "variables.c"]
+C_SOURCES = ["fmi2_cosim.c", *SIMULATION_SOURCES, "resource_uri.c", "fmu_state.c"]
 DEMO_TERRAIN = "demo_terrain.csv"
 DEMO_TERRAIN_SEED = 1
 CFLAGS = ["-std=c11", "-O2", "-Wall", "-Wextra", "-ffp-contract=off"]

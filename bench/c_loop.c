@@ -29,7 +29,7 @@ int main(int argc, char **argv)
     TerrainTable *tables = calloc(n_tables, sizeof *tables);
     char message[1024];
     for (int i = 0; i < n_tables; i++) {
-        if (terrain_table_load(&tables[i], argv[4 + i], calloc, free, message, sizeof message)) {
+        if (terrain_table_load(&tables[i], argv[4 + i], calloc, free, NULL, message, sizeof message)) {
             fprintf(stderr, "%s\n", message);
             return 1;
         }

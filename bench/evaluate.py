@@ -30,7 +30,7 @@ from orchestrator.fmu import locate_fmu  # noqa: E402
 
 
 def compile_c_loop(directory: Path) -> Path:
-    sources = [build_fmu.SOURCE_DIR / s for s in build_fmu.C_SOURCES if s != "fmi2_cosim.c"]
+    sources = [build_fmu.SOURCE_DIR / s for s in build_fmu.SIMULATION_SOURCES]
     return build_fmu.compile_c(sources + [ROOT / "bench" / "c_loop.c"], directory / "c_loop",
                                [build_fmu.SOURCE_DIR], shared=False)
 

@@ -171,9 +171,8 @@ static fmi2Status load_terrain(Instance *in)
         terrain_table_free(&in->table, in->callbacks.freeMemory);
         release(in, in->table_path);
         in->table_path = NULL;
-        if (terrain_table_load_stamped(&in->table, path, in->callbacks.allocateMemory,
-                                       in->callbacks.freeMemory, &in->table_stamp, problem,
-                                       sizeof problem)) {
+        if (terrain_table_load(&in->table, path, in->callbacks.allocateMemory,
+                               in->callbacks.freeMemory, &in->table_stamp, problem, sizeof problem)) {
             log_message(in, fmi2Error, LOG_ERROR, "%s", problem);
             release(in, path);
             in->s.sim.table = NULL;

@@ -388,9 +388,8 @@ static int read_file(const char *path, AllocateZeroed allocate, Release release,
 }
 #endif
 
-int terrain_table_load_stamped(TerrainTable *table, const char *path, AllocateZeroed allocate,
-                               Release release, TerrainFileStamp *stamp, char *message,
-                               size_t message_size)
+int terrain_table_load(TerrainTable *table, const char *path, AllocateZeroed allocate,
+                       Release release, TerrainFileStamp *stamp, char *message, size_t message_size)
 {
     memset(table, 0, sizeof *table);
     char *text = NULL;
@@ -402,12 +401,6 @@ int terrain_table_load_stamped(TerrainTable *table, const char *path, AllocateZe
     release(text);
     if (!failed && stamp) stamp_from_stat(&info, stamp);
     return failed;
-}
-
-int terrain_table_load(TerrainTable *table, const char *path, AllocateZeroed allocate,
-                       Release release, char *message, size_t message_size)
-{
-    return terrain_table_load_stamped(table, path, allocate, release, NULL, message, message_size);
 }
 
 void terrain_table_free(TerrainTable *table, Release release)

@@ -36,14 +36,10 @@ int terrain_table_parse(TerrainTable *table, const char *text, size_t size, cons
                         AllocateZeroed allocate, Release release, char *message, size_t message_size);
 
 /* Parse the regular file at path (devices, FIFOs, directories and files over
- * TERRAIN_TABLE_MAX_BYTES are refused). As terrain_table_parse otherwise. */
+ * TERRAIN_TABLE_MAX_BYTES are refused), as terrain_table_parse otherwise. When stamp is
+ * not NULL it receives the stamp of the file version that was read. */
 int terrain_table_load(TerrainTable *table, const char *path, AllocateZeroed allocate,
-                       Release release, char *message, size_t message_size);
-
-/* terrain_table_load that also records the stamp of the file it read (stamp may be NULL). */
-int terrain_table_load_stamped(TerrainTable *table, const char *path, AllocateZeroed allocate,
-                               Release release, TerrainFileStamp *stamp, char *message,
-                               size_t message_size);
+                       Release release, TerrainFileStamp *stamp, char *message, size_t message_size);
 
 /* The file's current stamp: 0 on success, -1 if it cannot be stat'ed. */
 int terrain_file_stamp(const char *path, TerrainFileStamp *stamp);
