@@ -71,9 +71,20 @@ def command_simulate(args) -> int:
     from . import simulate
     x = design_from_csv(args.from_csv, args.row) if args.from_csv else design.parse(args.design)
     trace_seeds = args.trace_seeds if args.trace_seeds is not None else args.seeds[:1]
-    report = simulate.run(x, _settings(args), args.out, trace_seeds, args.trace_interval, args.fmu)
+    settings = _settings(args)
+    measured = _measured_telemetry(args.telemetry_file, x, settings) if args.telemetry_file else None
+    report = simulate.run(x, settings, args.out, trace_seeds, args.trace_interval, args.fmu, measured)
     print(simulate.format_report(report, Path(args.out)))
     return 0
+
+
+def _measured_telemetry(path: str, x, settings: EvaluationSettings):
+    """The user's measured record, read before anything is simulated and zoned with the
+    design's own crossovers so that both sheets split velocity alike."""
+    from . import telemetry
+    frame = telemetry.read_measured(path)
+    return telemetry.analyse_measured(frame, settings.model.travel, telemetry.crossovers_of(x),
+                                      f"measured, {Path(path).name}")
 
 
 def command_terrain(args) -> int:
@@ -194,6 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--start-mode", choices=("equilibrium", "unloaded"), default="equilibrium")
     sim.add_argument("--rtol", type=float, help="integrator relative tolerance")
     sim.add_argument("--max-steps", type=int, help="integrator steps allowed per run")
+    sim.add_argument("--telemetry-file", metavar="FILE",
+                     help="a measured travel record, CSV time,travel (s, %% of stroke), to draw over "
+                          "the simulated telemetry")
     sim.add_argument("--out", default="results/simulate", help="output folder (default: %(default)s)")
     sim.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu, built if missing)")
     sim.set_defaults(run=command_simulate)

@@ -8,8 +8,10 @@ file). :func:`run_compare` puts the tunings in one table with what a rider reads
 of them on terrain seeds the optimizers never saw: a tuning whose score rises markedly
 there was fitted to the study's seeds rather than to rough ground in general.
 
-It writes ``comparison.csv``, ``comparison.md`` and ``comparison.png`` into the output
-directory; :func:`format_comparison` gives the same tables for a terminal.
+It writes ``comparison.csv``, ``comparison.md``, ``comparison.png`` and, from a trace of each
+tuning on the scoring seeds (the rescoring seeds, else the first seed of the settings),
+``comparison_telemetry.png`` with their travel and velocity histograms and damper-zone
+shares overlaid; :func:`format_comparison` gives the same tables for a terminal.
 """
 from __future__ import annotations
 
@@ -23,10 +25,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import design, evaluation, rider
-from .evaluation import EvaluationSettings
+from . import design, evaluation, rider, telemetry
+from .evaluation import EvaluationSettings, format_seed_list
 from .report import OPTIMIZER_ORDER, load_study, markdown_table, weighting_text
 from .results import naming
+from .telemetry import Telemetry
 
 __all__ = ["CompareResult", "TUNING_COLUMNS", "format_comparison", "load_tunings", "run_compare"]
 
@@ -41,6 +44,7 @@ RESCORE_COLUMNS = ["rescored_ground_following", "rescored_ride_comfort", "rescor
 _SCORE_NAMES = ("saved_score", "score", "best_score")
 _GF_NAMES = ("saved_ground_following", "ground_following", "best_ground_following")
 _RC_NAMES = ("saved_ride_comfort", "ride_comfort", "best_ride_comfort", "ride_comfort [m/s^2]")
+TRACE_INTERVAL = 1e-3   # s, the telemetry's sample interval (as simulate's default)
 
 
 @dataclass
@@ -51,6 +55,7 @@ class CompareResult:
     rescore_seeds: tuple[int, ...] | None
     settings: EvaluationSettings             # model, solver and terrain used for sag and rescoring
     notes: list[str] = field(default_factory=list)
+    telemetry: dict[str, Telemetry] = field(default_factory=dict)   # label -> over settings.seeds
 
 
 # --------------------------------------------------------------------------- loading
@@ -223,6 +228,32 @@ def static_in_worker(x):
     return evaluation.worker_evaluator().static_outputs(x)
 
 
+def traces_in_worker(x, seeds, interval: float):
+    """Runs in a pool worker: the traces of x on seeds, leaving out failed runs (their
+    traces stop where they failed); None if x is unphysical."""
+    if design.unphysical_reason(x):
+        return None
+    evaluator = evaluation.worker_evaluator()
+    outcomes = [evaluator.run(x, seed, interval) for seed in seeds]
+    return [outcome.trace for outcome in outcomes if not outcome.failed]
+
+
+def _tuning_telemetry(labels, points, sags, futures, model) -> dict[str, Telemetry]:
+    """Each tuning's telemetry from its traces, analysed as they arrive so that only one
+    tuning's traces are held at a time; a tuning without a successful trace is left out."""
+    from .workers import WorkerLost
+    found = {}
+    for label, x, sag, future in zip(labels, points, sags, futures):
+        try:
+            traces = future.result()
+        except (WorkerLost, RuntimeError):
+            traces = None
+        if traces:
+            found[label] = telemetry.analyse(traces, x, model, label,
+                                             sag_percent=sag if math.isfinite(sag) else None)
+    return found
+
+
 def _study_notes(inputs, settings: EvaluationSettings, rescore_seeds) -> list[str]:
     """Warn where a study's saved scores are not comparable with the rescoring."""
     notes = []
@@ -289,14 +320,18 @@ def _settings_for(inputs, notes: list[str]) -> EvaluationSettings:
 
 def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None, all_runs=False,
                 settings: EvaluationSettings | None = None) -> CompareResult:
-    """Compare the tunings of ``inputs`` and write comparison.csv/.md/.png into ``out_dir``.
+    """Compare the tunings of ``inputs`` and write comparison.csv/.md/.png and
+    comparison_telemetry.png into ``out_dir``.
 
     Every tuning gets its rider summary (sag and static tire compression from the FMU's
     static equilibrium, damping ratios). With ``rescore_seeds`` (e.g. ``range(101, 121)``)
     it is also scored on those terrain seeds: ground following, ride comfort, penalty, the
     score for its own weighting and the change against its saved score. ``settings`` gives
     the model, solver and terrain (its seeds are replaced by ``rescore_seeds``); by default
-    those of the first study input with a config.toml, else EvaluationSettings(). Points are scored in guarded worker processes
+    those of the first study input with a config.toml, else EvaluationSettings(). Each
+    tuning is also traced, every TRACE_INTERVAL, on the scoring seeds (``rescore_seeds``,
+    else the first seed of ``settings``) for its telemetry (``CompareResult.telemetry``).
+    Points are scored in guarded worker processes
     (``workers``: default one per core, at most one per tuning); terrain tables go to
     ``out_dir/terrain``."""
     from .workers import WorkerLost
@@ -317,6 +352,7 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
 
     with evaluation.make_pool(scoring, out_dir / "terrain", fmu_path, workers) as pool:
         static_futures = [pool.submit(static_in_worker, x) for x in points]
+        trace_futures = [pool.submit(traces_in_worker, x, scoring.seeds, TRACE_INTERVAL) for x in points]
         rescored = evaluation.evaluate_points(pool, points) if rescore_seeds else None
         statics = []
         for future in static_futures:
@@ -324,6 +360,9 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
                 statics.append(future.result())
             except (WorkerLost, RuntimeError):
                 statics.append(None)
+        sags = [-100.0 * s["x1"] if s is not None else math.nan for s in statics]
+        telemetries = _tuning_telemetry(list(tunings["label"]), points, sags, trace_futures,
+                                        scoring.model)
 
     m1 = settings.model.m1
     table = tunings.copy()
@@ -361,7 +400,11 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
     if any(s is None for s in statics):
         lost = [label for label, s in zip(table["label"], statics) if s is None]
         notes.append("no static equilibrium (unphysical design or a failed FMU call) for: " + ", ".join(lost))
-    result = CompareResult(table, [], out_dir, rescore_seeds, scoring, notes)
+    untraced = [label for label in table["label"] if label not in telemetries]
+    if untraced:
+        notes.append(f"no telemetry (unphysical design, or every run failed on seeds "
+                     f"{format_seed_list(scoring.seeds)}) for: " + ", ".join(untraced))
+    result = CompareResult(table, [], out_dir, rescore_seeds, scoring, notes, telemetries)
     with naming(out_dir):    # pandas' and matplotlib's failed writes name no file
         _write_outputs(result)
     return result
@@ -374,6 +417,11 @@ def _write_outputs(result: CompareResult) -> None:
     (out_dir / "comparison.md").write_text(_markdown(result), encoding="utf-8")
     result.paths.append(out_dir / "comparison.md")
     result.paths.append(plot_comparison(result, out_dir / "comparison.png"))
+    if result.telemetry:
+        from .telemetry_plots import plot_telemetry_overlay
+        title = f"Telemetry of the tunings compared, terrain seeds {format_seed_list(result.settings.seeds)}"
+        result.paths.append(plot_telemetry_overlay(result.telemetry, out_dir / "comparison_telemetry.png",
+                                                   title))
 
 
 # --------------------------------------------------------------------------- output
@@ -393,13 +441,6 @@ def _weighting(row) -> str:
     if pd.isna(row["w_gf"]) or pd.isna(row["w_rc"]):
         return "n/a"
     return weighting_text(row["w_gf"], row["w_rc"])
-
-
-def _seeds_text(seeds) -> str:
-    seeds = list(seeds)
-    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
-        return f"{seeds[0]}-{seeds[-1]}"
-    return ", ".join(map(str, seeds))
 
 
 def _score_rows(result: CompareResult):
@@ -448,7 +489,7 @@ def _explanations(result: CompareResult) -> list[str]:
     lines = ["Saved score: the score the study recorded for the tuning, on the study's terrain seeds "
              "(the seeds its optimizers minimized over)."]
     if result.rescore_seeds is not None:
-        lines.append(f"Rescored: the same tuning on terrain seeds {_seeds_text(result.rescore_seeds)} "
+        lines.append(f"Rescored: the same tuning on terrain seeds {format_seed_list(result.rescore_seeds)} "
                      f"({len(result.rescore_seeds)} seeds, mean over them). Change = rescored - saved: a "
                      "tuning that was fitted to the study's seeds rather than to rough ground in general "
                      "gets markedly worse on fresh seeds. Some change is expected from the terrain alone.")
@@ -456,6 +497,10 @@ def _explanations(result: CompareResult) -> list[str]:
                  "tire compression: static compression of the tire, in % of its unloaded height.")
     lines.append("zeta: damping ratio b / (2 sqrt(m1 k1)) of each damping coefficient; ! marks a ratio "
                  "outside the constraint 0.2 < zeta < 1 (penalized in the score).")
+    if result.telemetry:
+        lines.append(f"Telemetry: each tuning traced on terrain seed(s) {format_seed_list(result.settings.seeds)}: "
+                     "time in each part of the travel and of the velocity range, and in each damper zone "
+                     "(bounded by the tuning's own crossovers).")
     return lines
 
 
@@ -474,7 +519,10 @@ def _markdown(result: CompareResult) -> str:
     parts += ["## Reading the tables", ""] + [f"- {line}" for line in _explanations(result)]
     if result.notes:
         parts += ["", "## Notes", ""] + [f"- {n}" for n in result.notes]
-    parts += ["", "Figure: [comparison.png](comparison.png)", ""]
+    parts += ["", "Figure: [comparison.png](comparison.png)"]
+    if result.telemetry:
+        parts += ["", "Telemetry: [comparison_telemetry.png](comparison_telemetry.png)"]
+    parts += [""]
     return "\n".join(parts)
 
 
@@ -489,7 +537,7 @@ def format_comparison(result: CompareResult) -> str:
     count = len(result.table)
     head = f"{count} tuning{'s' if count != 1 else ''}"
     if result.rescore_seeds is not None:
-        head += (f", rescored on terrain seeds {_seeds_text(result.rescore_seeds)} "
+        head += (f", rescored on terrain seeds {format_seed_list(result.rescore_seeds)} "
                  f"({len(result.rescore_seeds)} seeds the optimizers did not see)")
     blocks = [head, ""]
     for title, rows in (("Scores", _score_rows(result)), ("Design parameters", _parameter_rows(result)),
@@ -562,7 +610,7 @@ def plot_comparison(result: CompareResult, path) -> Path:
     axes = np.atleast_1d(left.subplots(len(groups), 1, squeeze=False,
                                        gridspec_kw={"height_ratios": [len(v) + 0.8 for v in groups.values()]})[:, 0])
     rescoring = result.rescore_seeds is not None
-    seeds_text = _seeds_text(result.rescore_seeds) if rescoring else ""
+    seeds_text = format_seed_list(result.rescore_seeds) if rescoring else ""
     saved_all = pd.to_numeric(table["saved_score"], errors="coerce").to_numpy(dtype=float)
     rescored_all = table["rescored_score"].to_numpy(dtype=float) if rescoring else None
     for ax, (weighting, rows) in zip(axes, groups.items()):

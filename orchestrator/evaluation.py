@@ -45,6 +45,16 @@ def parse_seed_list(text: str) -> tuple[int, ...]:
     return tuple(seeds)
 
 
+def format_seed_list(seeds) -> str:
+    """The inverse of parse_seed_list for display: '1-20' for consecutive seeds, else '1, 4, 9'."""
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        return "none"
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
 @dataclass(frozen=True)
 class ModelConstants:
     """The model's fixed parameters (SI), passed to the FMU under these names."""

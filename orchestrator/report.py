@@ -32,6 +32,7 @@ from scipy import stats
 
 from . import design
 from .config import PAPER_ORDER
+from .evaluation import format_seed_list
 from .results import EVALUATION_COLUMNS, RUN_COLUMNS, naming
 
 __all__ = [
@@ -104,16 +105,6 @@ def _p_text(p: float) -> str:
     if p is None or math.isnan(p):
         return "n/a"
     return f"{p:.3g}" if p >= 1e-4 else f"{p:.1e}"
-
-
-def _seeds_text(seeds) -> str:
-    """'1-20' for a run of consecutive seeds, else a comma list."""
-    seeds = [int(s) for s in seeds]
-    if not seeds:
-        return "none"
-    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
-        return f"{seeds[0]}-{seeds[-1]}"
-    return ", ".join(map(str, seeds))
 
 
 def markdown_table(header: list[str], rows: list[list[str]], align: list[str] | None = None) -> str:
@@ -824,7 +815,7 @@ def _summary(study: Study, t1: Table1, t2_md: str, convergence, final_path, trac
               "- Optimizers: " + ", ".join(display_name(o) for o in study.optimizers),
               f"- Trials per optimizer and weighting: {len(trials)}"]
     if isinstance(seeds, list):
-        lines.append(f"- Terrain seeds scored per design point: {_seeds_text(seeds)} ({len(seeds)})")
+        lines.append(f"- Terrain seeds scored per design point: {format_seed_list(seeds)} ({len(seeds)})")
     complete = int(bests["complete"].sum())
     expected = _expected_runs(study)
     status = f"- Runs: {complete} complete, {len(bests) - complete} in progress"

@@ -5,6 +5,7 @@ import numpy as np
 import pandas as pd
 
 from . import design
+from .telemetry import count_entries
 
 
 def static_summary(x, static_outputs: dict[str, float], m1: float) -> dict[str, float]:
@@ -18,22 +19,23 @@ def static_summary(x, static_outputs: dict[str, float], m1: float) -> dict[str, 
     return summary
 
 
-def _entries(mask: np.ndarray) -> int:
-    """How many times a condition starts being true."""
-    mask = np.asarray(mask, dtype=bool)
-    return int(mask[0]) + int(np.count_nonzero(mask[1:] & ~mask[:-1]))
+def sag_in_worker(x) -> float:
+    """Static sag of design x, % of stroke, from an evaluation worker: the FMU is only
+    initialized, nothing is simulated."""
+    from . import evaluation
+    return -100.0 * evaluation.worker_evaluator().static_outputs(x)["x1"]
 
 
 def dynamic_summary(traces: list[pd.DataFrame]) -> dict[str, float]:
-    """Time airborne, bottom-outs (past full compression, x1 < -1), top-outs (x1 > 0)
-    and the travel used, over the traced runs."""
+    """Time airborne, bottom-outs (past full compression, x1 <= -1, as in the telemetry),
+    top-outs (x1 > 0) and the travel used, over the traced runs."""
     if not traces:
         return {}
     airborne = np.concatenate([t["gap"].to_numpy() > 0 for t in traces])
     return {
         "airborne_percent": 100.0 * airborne.mean(),
-        "bottom_outs": sum(_entries(t["x1"].to_numpy() < -1.0) for t in traces),
-        "top_outs": sum(_entries(t["x1"].to_numpy() > 0.0) for t in traces),
+        "bottom_outs": sum(count_entries(t["x1"].to_numpy() <= -1.0) for t in traces),
+        "top_outs": sum(count_entries(t["x1"].to_numpy() > 0.0) for t in traces),
         "max_travel_used_percent": 100.0 * max(-t["x1"].min() for t in traces),
         "peak_frame_acceleration": max(t["a1"].abs().max() for t in traces),
     }

@@ -1,5 +1,6 @@
-"""`simulate`: one design point over chosen seeds, with its traces, figures and a
-rider's summary. The point is scored in a guarded worker process, like a study's."""
+"""`simulate`: one design point over chosen seeds, with its traces, figures, a rider's
+summary and the telemetry sheet over the traced seeds (optionally against a measured
+record). The point is scored in a guarded worker process, like a study's."""
 from __future__ import annotations
 
 import dataclasses
@@ -8,9 +9,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import design, evaluation, rider
+from . import design, evaluation, rider, telemetry
 from .evaluation import EvaluationSettings, PointResult
 from .results import naming
+from .telemetry import Telemetry
 
 WEIGHTINGS = ((1.0, 0.0), (0.5, 0.5), (0.0, 1.0))
 
@@ -21,6 +23,8 @@ class SimulationReport:
     static: dict[str, float]          # outputs at static equilibrium
     traces: dict[int, pd.DataFrame]   # seed -> trace
     summary: dict[str, float]         # the rider's numbers
+    telemetry: Telemetry | None = None   # over the traced seeds; None without traces
+    measured: Telemetry | None = None    # the user's measured record, if given
 
 
 def simulate_in_worker(x, trace_seeds, trace_interval) -> SimulationReport:
@@ -35,8 +39,9 @@ def simulate_in_worker(x, trace_seeds, trace_interval) -> SimulationReport:
 
 
 def run(x, settings: EvaluationSettings, out_dir: str | Path, trace_seeds, trace_interval: float,
-        fmu_path=None) -> SimulationReport:
-    """Score x on settings.seeds, trace trace_seeds, and write everything to out_dir.
+        fmu_path=None, measured: Telemetry | None = None) -> SimulationReport:
+    """Score x on settings.seeds, trace trace_seeds, and write everything to out_dir; the
+    telemetry sheet is drawn with the measured record over it when one is given.
     A design violating a sign constraint is a ValueError: there is nothing to simulate."""
     from .workers import WorkerLost
     unphysical = design.unphysical_reason(x)
@@ -48,8 +53,21 @@ def run(x, settings: EvaluationSettings, out_dir: str | Path, trace_seeds, trace
             report = pool.submit(simulate_in_worker, x, list(trace_seeds), trace_interval).result()
         except WorkerLost as lost:
             report = SimulationReport(evaluation.failed_point(x, str(lost)), {}, {}, {})
+    report.telemetry = design_telemetry(report, settings)
+    report.measured = measured
     write(report, settings, out_dir)
     return report
+
+
+def design_telemetry(report: SimulationReport, settings: EvaluationSettings) -> Telemetry | None:
+    """The telemetry of the traced seeds, with the sag of the static equilibrium."""
+    if not report.traces:
+        return None
+    sag = -100.0 * report.static["x1"]
+    seeds = evaluation.format_seed_list(report.traces)
+    return telemetry.analyse(list(report.traces.values()), report.point.x, settings.model,
+                             f"simulated, seed{'s' if len(report.traces) > 1 else ''} {seeds}",
+                             sag_percent=sag)
 
 
 SEED_COLUMNS = ("seed", "ground_following", "ride_comfort", "failed", "reason", "steps", "rejected",
@@ -86,6 +104,8 @@ def _write_files(report: SimulationReport, settings: EvaluationSettings, out_dir
         (out_dir / "traces").mkdir(exist_ok=True)
         trace.to_csv(out_dir / "traces" / f"seed_{seed:04d}.csv", index=False)
         plots.plot_run(trace, params, out_dir / "figures", f"seed_{seed:04d}")
+    if report.telemetry is not None:
+        telemetry.write(report.telemetry, out_dir, measured=report.measured)
 
 
 def format_report(report: SimulationReport, out_dir: Path) -> str:
@@ -103,9 +123,26 @@ def format_report(report: SimulationReport, out_dir: Path) -> str:
     lines.append("scores: " + ", ".join(f"[{w_gf:g}, {w_rc:g}] {point.score((w_gf, w_rc)):.5g}"
                                         for w_gf, w_rc in WEIGHTINGS))
     if report.summary:
-        traced = ", ".join(map(str, report.traces)) or "none"
+        traced = evaluation.format_seed_list(report.traces)
         lines.append(f"on the bike (dynamic values over traced seeds: {traced}):")
         lines.append(rider.format_summary(report.summary))
+    if report.telemetry is not None:
+        lines.append(format_zones(report))
     written = "scores.csv, summary.csv" + (", traces/, figures/" if report.traces else "")
+    if report.telemetry is not None:
+        written += ", telemetry.png, telemetry.csv, telemetry_summary.csv"
+        if report.measured is not None:
+            written += ", telemetry_measured.csv, telemetry_measured_summary.csv"
     lines.append(f"written to {out_dir}/ ({written})")
+    return "\n".join(lines)
+
+
+def format_zones(report: SimulationReport) -> str:
+    """Time in each damper zone, simulated and (if given) measured."""
+    lines = ["time in the damper zones (% of the traced time; telemetry.png):"]
+    for sheet in (report.telemetry, report.measured):
+        if sheet is not None:
+            shares = ", ".join(f"{zone} {share:.1f}" for zone, share in
+                               zip(sheet.zones["zone"], sheet.zones["time_percent"]))
+            lines.append(f"  {sheet.label}: {shares}")
     return "\n".join(lines)

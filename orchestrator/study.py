@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config as study_config
-from . import design, evaluation, results
+from . import design, evaluation, results, rider, telemetry
 from .config import RunSpec
 from .evaluation import PointResult
 from .optimizers import BudgetedSearch
@@ -380,7 +380,8 @@ class Study:
                 "wall_time": sum(r["wall_time"] for r in rows)}
 
     def _trace_best(self, summary: list[dict], executor: Executor) -> None:
-        """Record the trace of the best design of each weighting, for the report's figures."""
+        """Record the trace of the best design of each weighting, for the report's figures,
+        and its telemetry (from that trace: nothing more is simulated)."""
         seed = self.config["study"]["trace_seed"]
         for w_gf, w_rc in self.config["study"]["weightings"]:
             candidates = [r for r in summary if (r["w_gf"], r["w_rc"]) == (w_gf, w_rc)
@@ -389,6 +390,15 @@ class Study:
                 continue
             best = min(candidates, key=lambda r: r["best_score"])
             x = np.array([best[n] for n in design.NAMES])
-            trace = executor.submit(evaluation.trace_in_worker, x, seed, TRACE_INTERVAL).result()
+            traced = executor.submit(evaluation.trace_in_worker, x, seed, TRACE_INTERVAL)
+            sag = executor.submit(rider.sag_in_worker, x)
+            trace = traced.result()
             (self.directory / "traces").mkdir(exist_ok=True)
             trace.to_csv(self.directory / "traces" / f"best_w{w_gf:g}-{w_rc:g}_seed{seed}.csv", index=False)
+            if len(trace) < 2:      # the run failed at its start: no time to read
+                continue
+            name = f"best_w{w_gf:g}-{w_rc:g}"
+            sheet = telemetry.analyse([trace], x, self.settings.model,
+                                      f"{self.config['study']['name']} {name}, seed {seed}",
+                                      sag_percent=sag.result())
+            telemetry.write(sheet, self.directory / "telemetry" / name)

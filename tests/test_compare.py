@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import compare, design, rider
+from orchestrator import compare, design, rider, telemetry
 from orchestrator.evaluation import EvaluationSettings, Evaluator
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -163,12 +163,22 @@ def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path):
             for key, value in summary.items():
                 assert row[key] == pytest.approx(value)
             assert 0 < row["sag_percent"] < 100 and 0 < row["tire_compression_percent"] < 100
+            # The telemetry is that of the tuning's traces on the rescoring seeds.
+            traces = [evaluator.run(x, seed, compare.TRACE_INTERVAL).trace for seed in (101, 102)]
+            expected = telemetry.analyse(traces, x, fresh.model, row["label"], row["sag_percent"])
+            got = result.telemetry[row["label"]]
+            pd.testing.assert_frame_equal(got.zones, expected.zones)
+            np.testing.assert_array_equal(got.travel.percent, expected.travel.percent)
+            assert got.sag_percent == pytest.approx(row["sag_percent"])
     finally:
         evaluator.close()
 
     out = tmp_path / "out"
-    assert {p.name for p in result.paths} == {"comparison.csv", "comparison.md", "comparison.png"}
+    assert {p.name for p in result.paths} == {"comparison.csv", "comparison.md", "comparison.png",
+                                              "comparison_telemetry.png"}
     assert (out / "comparison.png").read_bytes()[:8] == PNG_SIGNATURE
+    assert (out / "comparison_telemetry.png").read_bytes()[:8] == PNG_SIGNATURE
+    assert "[comparison_telemetry.png](comparison_telemetry.png)" in (out / "comparison.md").read_text()
     saved = pd.read_csv(out / "comparison.csv")
     assert list(saved["label"]) == list(table["label"])
     assert list(saved["rescored_score"]) == pytest.approx(list(table["rescored_score"]))
@@ -193,6 +203,8 @@ def test_compare_without_rescoring_still_gives_the_rider_summary(study, tmp_path
     assert np.isnan(table["sag_percent"][2])
     assert table.loc[0, "zeta_RL"] == pytest.approx(design.damping_ratios(CMA_55)["b_RL"])
     assert any("bad row 0" in note for note in result.notes)
+    assert list(result.telemetry) == list(table["label"][:2])
+    assert any(note.startswith("no telemetry") and note.endswith("bad row 0") for note in result.notes)
     markdown = (tmp_path / "plain" / "comparison.md").read_text()
     assert "| demo: cma [0.5, 0.5] | [0.5, 0.5] | 3.2 |" in markdown
     assert "Rescored score" not in markdown

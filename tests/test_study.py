@@ -75,6 +75,18 @@ def test_small_study_writes_consistent_files(small_study):
     assert list((directory / "traces").glob("best_w0.5-0.5_seed1.csv"))
 
 
+def test_study_writes_the_telemetry_of_each_weightings_best(small_study):
+    directory, _ = small_study
+    sheet = directory / "telemetry" / "best_w0.5-0.5"
+    zones = pd.read_csv(sheet / "telemetry.csv")
+    assert zones["zone"].tolist() == ["HSC", "LSC", "LSR", "HSR"]
+    assert zones["time_percent"].sum() == pytest.approx(100)
+    summary = pd.read_csv(sheet / "telemetry_summary.csv").set_index("quantity")
+    trace = pd.read_csv(directory / "traces" / "best_w0.5-0.5_seed1.csv")
+    assert summary.loc["sag", "value"] == pytest.approx(-100 * trace["x1"].iloc[0])  # starts at rest
+    assert (sheet / "telemetry.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_reports_agree_with_the_evaluations(small_study):
     directory, result = small_study
     table1 = pd.read_csv(directory / "reports" / "table1.csv")

@@ -22,7 +22,7 @@ from orchestrator.study import Study, StudyLock
 from orchestrator.workers import GuardedPool
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
-from faults import rows_written, wait_for_rows, workers_of  # noqa: E402  (the long version's helpers)
+from faults import wait_for_rows, workers_of  # noqa: E402  (the long version's helpers)
 
 # Small enough to be quick, long enough (450 calls) for kills to land mid-study.
 FAULTS = """
