@@ -45,6 +45,7 @@ _SCORE_NAMES = ("saved_score", "score", "best_score")
 _GF_NAMES = ("saved_ground_following", "ground_following", "best_ground_following")
 _RC_NAMES = ("saved_ride_comfort", "ride_comfort", "best_ride_comfort", "ride_comfort [m/s^2]")
 TRACE_INTERVAL = 1e-3   # s, the telemetry's sample interval (as simulate's default)
+TELEMETRY_SEEDS = 5     # traced per tuning at most: a rescore on 100 seeds need not trace 100
 
 
 @dataclass
@@ -55,7 +56,8 @@ class CompareResult:
     rescore_seeds: tuple[int, ...] | None
     settings: EvaluationSettings             # model, solver and terrain used for sag and rescoring
     notes: list[str] = field(default_factory=list)
-    telemetry: dict[str, Telemetry] = field(default_factory=dict)   # label -> over settings.seeds
+    telemetry: dict[str, Telemetry] = field(default_factory=dict)   # label -> over telemetry_seeds
+    telemetry_seeds: tuple[int, ...] = ()    # the first TELEMETRY_SEEDS of settings.seeds
 
 
 # --------------------------------------------------------------------------- loading
@@ -329,8 +331,9 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
     score for its own weighting and the change against its saved score. ``settings`` gives
     the model, solver and terrain (its seeds are replaced by ``rescore_seeds``); by default
     those of the first study input with a config.toml, else EvaluationSettings(). Each
-    tuning is also traced, every TRACE_INTERVAL, on the scoring seeds (``rescore_seeds``,
-    else the first seed of ``settings``) for its telemetry (``CompareResult.telemetry``).
+    tuning is also traced, every TRACE_INTERVAL, on the first TELEMETRY_SEEDS scoring seeds
+    (``rescore_seeds``, else the first seed of ``settings``) for its telemetry
+    (``CompareResult.telemetry``).
     Points are scored in guarded worker processes
     (``workers``: default one per core, at most one per tuning); terrain tables go to
     ``out_dir/terrain``."""
@@ -347,12 +350,13 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     scoring = dataclasses.replace(settings, seeds=rescore_seeds or settings.seeds[:1])
+    traced_seeds = scoring.seeds[:TELEMETRY_SEEDS]
     points = [tunings.loc[i, list(design.NAMES)].to_numpy(dtype=float) for i in tunings.index]
     workers = max(1, min(len(points), workers or os.cpu_count() or 1))
 
     with evaluation.make_pool(scoring, out_dir / "terrain", fmu_path, workers) as pool:
         static_futures = [pool.submit(static_in_worker, x) for x in points]
-        trace_futures = [pool.submit(traces_in_worker, x, scoring.seeds, TRACE_INTERVAL) for x in points]
+        trace_futures = [pool.submit(traces_in_worker, x, traced_seeds, TRACE_INTERVAL) for x in points]
         rescored = evaluation.evaluate_points(pool, points) if rescore_seeds else None
         statics = []
         for future in static_futures:
@@ -403,8 +407,8 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
     untraced = [label for label in table["label"] if label not in telemetries]
     if untraced:
         notes.append(f"no telemetry (unphysical design, or every run failed on seeds "
-                     f"{format_seed_list(scoring.seeds)}) for: " + ", ".join(untraced))
-    result = CompareResult(table, [], out_dir, rescore_seeds, scoring, notes, telemetries)
+                     f"{format_seed_list(traced_seeds)}) for: " + ", ".join(untraced))
+    result = CompareResult(table, [], out_dir, rescore_seeds, scoring, notes, telemetries, traced_seeds)
     with naming(out_dir):    # pandas' and matplotlib's failed writes name no file
         _write_outputs(result)
     return result
@@ -419,7 +423,7 @@ def _write_outputs(result: CompareResult) -> None:
     result.paths.append(plot_comparison(result, out_dir / "comparison.png"))
     if result.telemetry:
         from .telemetry_plots import plot_telemetry_overlay
-        title = f"Telemetry of the tunings compared, terrain seeds {format_seed_list(result.settings.seeds)}"
+        title = f"Telemetry of the tunings compared, terrain seeds {format_seed_list(result.telemetry_seeds)}"
         result.paths.append(plot_telemetry_overlay(result.telemetry, out_dir / "comparison_telemetry.png",
                                                    title))
 
@@ -498,7 +502,7 @@ def _explanations(result: CompareResult) -> list[str]:
     lines.append("zeta: damping ratio b / (2 sqrt(m1 k1)) of each damping coefficient; ! marks a ratio "
                  "outside the constraint 0.2 < zeta < 1 (penalized in the score).")
     if result.telemetry:
-        lines.append(f"Telemetry: each tuning traced on terrain seed(s) {format_seed_list(result.settings.seeds)}: "
+        lines.append(f"Telemetry: each tuning traced on terrain seed(s) {format_seed_list(result.telemetry_seeds)}: "
                      "time in each part of the travel and of the velocity range, and in each damper zone "
                      "(bounded by the tuning's own crossovers).")
     return lines

@@ -139,13 +139,15 @@ def _write(path, text):
 
 # --------------------------------------------------------------------------- through the FMU
 
-def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path):
+def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch):
+    monkeypatch.setattr(compare, "TELEMETRY_SEEDS", 1)   # trace fewer seeds than are rescored
     settings = EvaluationSettings(seeds=(1, 2))
     result = compare.run_compare([study], tmp_path / "out", rescore_seeds=(101, 102), fmu_path=fmu_path,
                                  workers=2, settings=settings)
     table = result.table
     assert list(table["label"]) == ["demo: cma [0.5, 0.5]", "demo: gps [0.0, 1.0]"]
     assert result.rescore_seeds == (101, 102) and result.settings.seeds == (101, 102)
+    assert result.telemetry_seeds == (101,)
 
     fresh = dataclasses.replace(settings, seeds=(101, 102))
     evaluator = Evaluator(fresh, tmp_path / "terrain", fmu_path)
@@ -163,8 +165,8 @@ def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path):
             for key, value in summary.items():
                 assert row[key] == pytest.approx(value)
             assert 0 < row["sag_percent"] < 100 and 0 < row["tire_compression_percent"] < 100
-            # The telemetry is that of the tuning's traces on the rescoring seeds.
-            traces = [evaluator.run(x, seed, compare.TRACE_INTERVAL).trace for seed in (101, 102)]
+            # The telemetry is that of the tuning's traces on the first TELEMETRY_SEEDS rescoring seeds.
+            traces = [evaluator.run(x, 101, compare.TRACE_INTERVAL).trace]
             expected = telemetry.analyse(traces, x, fresh.model, row["label"], row["sag_percent"])
             got = result.telemetry[row["label"]]
             pd.testing.assert_frame_equal(got.zones, expected.zones)
