@@ -223,13 +223,6 @@ def load_tunings(inputs, all_runs: bool = False) -> pd.DataFrame:
 
 # --------------------------------------------------------------------------- scoring
 
-def static_in_worker(x):
-    """Runs in a pool worker: the FMU's static equilibrium outputs of x (None if unphysical)."""
-    if design.unphysical_reason(x):
-        return None
-    return evaluation.worker_evaluator().static_outputs(x)
-
-
 def traces_in_worker(x, seeds, interval: float):
     """Runs in a pool worker: the traces of x on seeds, leaving out failed runs (their
     traces stop where they failed); None if x is unphysical."""
@@ -355,7 +348,7 @@ def run_compare(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None
     workers = max(1, min(len(points), workers or os.cpu_count() or 1))
 
     with evaluation.make_pool(scoring, out_dir / "terrain", fmu_path, workers) as pool:
-        static_futures = [pool.submit(static_in_worker, x) for x in points]
+        static_futures = [pool.submit(evaluation.static_in_worker, x) for x in points]
         trace_futures = [pool.submit(traces_in_worker, x, traced_seeds, TRACE_INTERVAL) for x in points]
         rescored = evaluation.evaluate_points(pool, points) if rescore_seeds else None
         statics = []

@@ -251,6 +251,14 @@ def trace_in_worker(x, seed: int, interval: float):
     return worker_evaluator().run(x, seed, interval).trace
 
 
+def static_in_worker(x):
+    """The FMU's outputs at the static equilibrium of design x, from a worker (the FMU is
+    only initialized, nothing is simulated); None if x is unphysical."""
+    if design.unphysical_reason(x):
+        return None
+    return worker_evaluator().static_outputs(x)
+
+
 def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None, workers=None):
     """A guarded pool of evaluators; a point may take run_time_limit per seed."""
     from .workers import GuardedPool

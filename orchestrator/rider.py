@@ -19,13 +19,6 @@ def static_summary(x, static_outputs: dict[str, float], m1: float) -> dict[str, 
     return summary
 
 
-def sag_in_worker(x) -> float:
-    """Static sag of design x, % of stroke, from an evaluation worker: the FMU is only
-    initialized, nothing is simulated."""
-    from . import evaluation
-    return -100.0 * evaluation.worker_evaluator().static_outputs(x)["x1"]
-
-
 def dynamic_summary(traces: list[pd.DataFrame]) -> dict[str, float]:
     """Time airborne, bottom-outs (past full compression, x1 <= -1, as in the telemetry),
     top-outs (x1 > 0) and the travel used, over the traced runs."""

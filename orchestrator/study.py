@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config as study_config
-from . import design, evaluation, results, rider, telemetry
+from . import design, evaluation, results, telemetry
 from .config import RunSpec
 from .evaluation import PointResult
 from .optimizers import BudgetedSearch
@@ -391,7 +391,7 @@ class Study:
             best = min(candidates, key=lambda r: r["best_score"])
             x = np.array([best[n] for n in design.NAMES])
             traced = executor.submit(evaluation.trace_in_worker, x, seed, TRACE_INTERVAL)
-            sag = executor.submit(rider.sag_in_worker, x)
+            static = executor.submit(evaluation.static_in_worker, x)
             trace = traced.result()
             (self.directory / "traces").mkdir(exist_ok=True)
             trace.to_csv(self.directory / "traces" / f"best_w{w_gf:g}-{w_rc:g}_seed{seed}.csv", index=False)
@@ -400,5 +400,5 @@ class Study:
             name = f"best_w{w_gf:g}-{w_rc:g}"
             sheet = telemetry.analyse([trace], x, self.settings.model,
                                       f"{self.config['study']['name']} {name}, seed {seed}",
-                                      sag_percent=sag.result())
+                                      sag_percent=-100.0 * static.result()["x1"])
             telemetry.write(sheet, self.directory / "telemetry" / name)
