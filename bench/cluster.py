@@ -17,7 +17,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import cluster, evaluation  # noqa: E402
+from orchestrator.sim import cluster  # noqa: E402
+from orchestrator import problem  # noqa: E402
+from orchestrator.sim import evaluator, outcomes, tasks  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "bench"))
 from study import local_pool, run_study  # noqa: E402
@@ -46,8 +48,8 @@ def main():
         dask = lambda s: cluster.dask_executor("local:2", s.settings, s.terrain_dir)  # noqa: E731
         local = run_study(scratch / "pool", args.budget, 2, local_pool(2))
         remote = run_study(scratch / "dask", args.budget, 2, dask)
-        settings = evaluation.EvaluationSettings(seeds=(1,))
-        with evaluation.make_pool(settings, scratch / "t", None, 2) as executor:
+        settings = problem.EvaluationSettings(seeds=(1,))
+        with tasks.make_pool(settings, scratch / "t", None, 2) as executor:
             pool_cost = per_task_cost(executor, args.tasks)
         with cluster.dask_executor("local:2", settings, scratch / "t") as executor:
             dask_cost = per_task_cost(executor, args.tasks)

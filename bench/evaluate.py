@@ -28,8 +28,9 @@ sys.path.insert(0, str(ROOT))
 
 import build_fmu  # noqa: E402
 from orchestrator import design, terrain  # noqa: E402
-from orchestrator.evaluation import EvaluationSettings, Evaluator  # noqa: E402
-from orchestrator.fmu import locate_fmu  # noqa: E402
+from orchestrator.problem import EvaluationSettings  # noqa: E402
+from orchestrator.sim.evaluator import Evaluator  # noqa: E402
+from orchestrator.sim.fmu import locate_fmu  # noqa: E402
 
 
 def compile_c_loop(directory: Path) -> Path:
@@ -50,7 +51,7 @@ def time_driver(evaluator, points):
     for _ in range(points):
         point = evaluator.evaluate(design.DEFAULT)
     return (time.perf_counter() - started) / points, point.ground_following, point.ride_comfort, \
-        sum(s.steps + s.rejected for s in point.seeds)
+        sum(s.steps + s.rejected for s in point.rides)
 
 
 def time_simulate_fmu(fmu, table_path, settings):

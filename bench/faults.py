@@ -32,7 +32,7 @@ import psutil
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import results  # noqa: E402
+from orchestrator.study import results  # noqa: E402
 
 CONFIG = """
 [study]

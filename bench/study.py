@@ -20,13 +20,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import config, design, evaluation  # noqa: E402
-from orchestrator.study import Study  # noqa: E402
+from orchestrator.study import config  # noqa: E402
+from orchestrator import problem  # noqa: E402
+from orchestrator.sim import evaluator, outcomes, tasks  # noqa: E402
+from orchestrator import design  # noqa: E402
+from orchestrator.study.runner import Study  # noqa: E402
 
 
 def local_pool(workers: int):
     """An executor factory: the study's local pool of that many workers."""
-    return lambda study: evaluation.make_pool(study.settings, study.terrain_dir, None, workers)
+    return lambda study: tasks.make_pool(study.settings, study.terrain_dir, None, workers)
 
 
 def run_study(directory: Path, budget: int, workers: int, executor_factory=None) -> dict:
@@ -35,7 +38,7 @@ def run_study(directory: Path, budget: int, workers: int, executor_factory=None)
     started = time.perf_counter()
     with (executor_factory or local_pool(workers))(study) as executor:
         executor_ready = time.perf_counter()
-        runs = study.run(executor, progress=False)
+        runs = study.execute(executor, progress=False)
     wall = time.perf_counter() - started
     return {"wall": wall, "startup": executor_ready - started, "calls": sum(r["calls"] for r in runs),
             "simulated": sum(r["simulated_points"] for r in runs),
@@ -43,7 +46,7 @@ def run_study(directory: Path, budget: int, workers: int, executor_factory=None)
 
 
 def per_point_time(directory: Path, repeats: int = 10) -> float:
-    evaluator = evaluation.Evaluator(evaluation.EvaluationSettings(), directory)
+    evaluator = evaluator.Evaluator(problem.EvaluationSettings(), directory)
     evaluator.evaluate(design.DEFAULT)
     started = time.perf_counter()
     for _ in range(repeats):

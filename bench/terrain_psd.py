@@ -22,7 +22,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from orchestrator import design, terrain  # noqa: E402
-from orchestrator.evaluation import EvaluationSettings, Evaluator  # noqa: E402
+from orchestrator.problem import EvaluationSettings  # noqa: E402
+from orchestrator.sim.evaluator import Evaluator  # noqa: E402
 from orchestrator.terrain import iso8608  # noqa: E402
 
 SEEDS = range(1, 21)
@@ -128,9 +129,9 @@ def main():
     print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as cache:
         points = {name: score_default(spec, Path(cache)) for name, spec in specs.items()}
-    paper_steps = sum(s.steps + s.rejected for s in points["paper"].seeds)
+    paper_steps = sum(s.steps + s.rejected for s in points["paper"].rides)
     for name, point in points.items():
-        steps = sum(s.steps + s.rejected for s in point.seeds)
+        steps = sum(s.steps + s.rejected for s in point.rides)
         plausible = "yes" if point.plausible else point.implausible_reasons
         print(f"| {name} | {point.ground_following:.4g} | {point.ride_comfort:.4g} | "
               f"{point.reason or 'no'} | {plausible} | {steps} | {steps / paper_steps:.2f} |")

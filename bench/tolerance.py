@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from orchestrator import design  # noqa: E402
-from orchestrator.evaluation import EvaluationSettings, Evaluator, SolverSettings  # noqa: E402
+from orchestrator.problem import EvaluationSettings, SolverSettings  # noqa: E402
+from orchestrator.sim.evaluator import Evaluator  # noqa: E402
 
 DESIGNS = {
     "default": "",

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from . import design, terrain
-from .evaluation import EvaluationSettings, SolverSettings, format_speeds, parse_seed_list
+from .problem import EvaluationSettings, TuningProblem, format_speeds, parse_seed_list
 
 
 def positive(text: str) -> float:
@@ -34,7 +34,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 def parse_speeds(text: str) -> tuple[float, ...]:
     """'3,5,8' -> (3.0, 5.0, 8.0), checked as [evaluation] speeds is."""
-    from .config import speed_list
+    from .study.config import speed_list
     try:
         speeds = [float(v) for v in text.split(",")]
     except ValueError:
@@ -45,37 +45,23 @@ def parse_speeds(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
-def design_from_csv(path: str, row: str | None) -> np.ndarray:
-    """A design from a results CSV: a row number, or 'best' (the lowest score column value)."""
-    try:
-        table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
-        raise ValueError(f"cannot read results file '{path}': {error}") from None
-    missing = [n for n in design.NAMES if n not in table.columns]
-    if missing:
-        raise ValueError(f"'{path}' has no design columns {', '.join(missing)}; "
-                         f"a results CSV names the parameters {', '.join(design.NAMES)}")
-    if row is None:
-        if len(table) != 1:
-            raise ValueError(f"'{path}' has {len(table)} rows: choose one with --row N or --row best")
-        index = 0
-    elif row == "best":
-        if "score" not in table.columns:
-            raise ValueError(f"'{path}' has no score column to find the best row by")
-        index = int(np.argmin(table["score"].to_numpy(dtype=float)))
+def _problem(args) -> TuningProblem:
+    """The problem simulate scores on: --config's, else the study's (--study, or the one a
+    --from-csv file lies in), else the paper's; the flags given on top."""
+    from .study import config
+    from .study.folder import StudyFolder, find_study
+    if args.config:
+        base = config.problem_of(config.load(args.config))
+    elif getattr(args, "study", None):
+        base = StudyFolder(args.study).require().problem
+    elif getattr(args, "from_csv", None) and find_study(args.from_csv):
+        base = find_study(args.from_csv).problem
     else:
-        try:
-            index = int(row)
-            table.iloc[index]
-        except (ValueError, IndexError):
-            raise ValueError(f"--row {row}: not a row of '{path}' (0 to {len(table) - 1}, or best)") from None
-    return design.as_vector(table.iloc[index][list(design.NAMES)].to_numpy(dtype=float))
+        base = config.problem_of(config.load(None))
+    return dataclasses.replace(base, settings=_settings_with_flags(base.settings, args))
 
 
-def _settings(args) -> EvaluationSettings:
-    """The evaluation settings of --config (the paper's without it), the flags given on top."""
-    from . import config
-    base = config.settings_of(config.load(args.config)) if args.config else EvaluationSettings()
+def _settings_with_flags(base: EvaluationSettings, args) -> EvaluationSettings:
     given = {k: v for k, v in (("rtol", args.rtol), ("max_steps", args.max_steps)) if v is not None}
     duration = base.duration if args.duration is None else args.duration
     return dataclasses.replace(
@@ -85,30 +71,50 @@ def _settings(args) -> EvaluationSettings:
         terrain=dataclasses.replace(base.terrain, duration=duration))
 
 
+def _design(args) -> np.ndarray:
+    """The design to simulate: --design, a row of --from-csv, or a weighting's best of --study."""
+    from .analysis import tunings
+    weighting = tunings.parse_weighting(args.weighting) if args.weighting else None
+    if args.study:
+        from .reports import load_study, table2
+        table = table2(load_study(args.study)).rename(columns={"score": "saved_score"})
+        return tunings.tuning_design(tunings.pick_tuning(table, f"study {args.study}", args.row or "best", weighting))
+    if args.from_csv:
+        table = tunings.read_design_csv(Path(args.from_csv))
+        return tunings.tuning_design(tunings.pick_tuning(table, f"'{args.from_csv}'", args.row, weighting))
+    if args.weighting or args.row:
+        raise ValueError("--row and --weighting choose a row of --from-csv or --study: add one of them")
+    return design.parse(args.design)
+
+
 def command_simulate(args) -> int:
-    from . import simulate
-    x = design_from_csv(args.from_csv, args.row) if args.from_csv else design.parse(args.design)
-    settings = _settings(args)
-    trace_seeds = args.trace_seeds if args.trace_seeds is not None else settings.seeds[:1]
-    measured = _measured_telemetry(args.telemetry_file, x, settings) if args.telemetry_file else None
-    report = simulate.run(x, settings, args.out, trace_seeds, args.trace_interval, args.fmu, measured)
-    print(simulate.format_report(report, Path(args.out)))
+    from .analysis import simulate
+    from .reports import simulation
+    x = _design(args)
+    problem = _problem(args)
+    trace_seeds = args.trace_seeds if args.trace_seeds is not None else problem.settings.seeds[:1]
+    measured = _measured_telemetry(args.telemetry_file, x, problem.settings) if args.telemetry_file else None
+    report = simulate.simulate_design(x, problem, Path(args.out) / "terrain", trace_seeds, args.trace_interval,
+                                      args.fmu, measured)
+    simulation.write(report, args.out)
+    print(simulation.format_report(report, Path(args.out)))
     return 0
 
 
 def _measured_telemetry(path: str, x, settings: EvaluationSettings):
     """The user's measured record, read before anything is simulated and zoned with the
     design's own crossovers so that both sheets split velocity alike."""
-    from . import telemetry
+    from .analysis import telemetry
     frame = telemetry.read_measured(path)
     return telemetry.analyse_measured(frame, settings.model.travel, telemetry.crossovers_of(x),
                                       f"measured, {Path(path).name}")
 
 
 def command_terrain(args) -> int:
-    spec = terrain.TerrainSpec(source=_terrain_source(args), iso_class=args.iso_class or "",
-                               gd_n0=args.gd_n0 or 0.0, waviness=args.waviness,
-                               profile_file=args.profile_file or "", duration=args.duration, speed=args.speed)
+    spec = _study_terrain(args) if args.study else terrain.TerrainSpec(
+        source=_terrain_source(args), iso_class=args.iso_class or "", gd_n0=args.gd_n0 or 0.0,
+        waviness=args.waviness, profile_file=args.profile_file or "", duration=args.duration or 10.0,
+        speed=args.speed or 5.0)
     time, height = terrain.profile(args.seed, spec) if args.full_resolution else terrain.table(args.seed, spec)
     path = terrain.write_table(args.out, time, height)
     slopes = np.diff(height) / (np.diff(time) * spec.speed)
@@ -116,6 +122,23 @@ def command_terrain(args) -> int:
           f"to {path}; height {height[-1]:+.3f} m at the end, slope mean {slopes.mean():+.3f}, "
           f"std {slopes.std():.3f} m/m")
     return 0
+
+
+def _study_terrain(args) -> terrain.TerrainSpec:
+    """The terrain a study rode (at --speed, one of its speeds; by default its terrain's own):
+    the table written is the very one its points were scored on."""
+    from .study.folder import StudyFolder
+    given = [flag for flag, value in (("--source", args.source), ("--class", args.iso_class), ("--gd-n0", args.gd_n0),
+                                      ("--profile-file", args.profile_file), ("--duration", args.duration))
+             if value is not None]
+    if given:
+        raise ValueError(f"--study takes the terrain from the study's config.toml: drop {', '.join(given)}")
+    settings = StudyFolder(args.study).require().problem.settings
+    speed = settings.terrain.speed if args.speed is None else args.speed
+    if speed not in settings.ridden_speeds:
+        raise ValueError(f"--speed {speed:g}: the study rode at {format_speeds(settings.ridden_speeds)}; "
+                         f"choose one of them")
+    return settings.terrain_at(speed)
 
 
 def _terrain_source(args) -> str:
@@ -127,7 +150,8 @@ def _terrain_source(args) -> str:
     return "iso8608" if args.iso_class or args.gd_n0 else "paper"
 
 
-QUICK = {"study.budget": 60, "study.name": "quick", "evaluation.seeds": [1, 2, 3, 4, 5]}
+QUICK = {"study.budget": 60, "evaluation.seeds": [1, 2, 3, 4, 5]}
+QUICK_NAME = "quick"          # --quick without --config; with one, <study.name>-quick
 
 
 def command_run(args) -> int:
@@ -149,14 +173,14 @@ def command_run(args) -> int:
 
 def _open_study(args):
     """The study to resume (checked and locked), or a new one from the config and flags."""
-    from . import config
-    from .study import Study
+    from .study import config
+    from .study.runner import Study
     if args.resume:
         if args.config or args.quick or args.budget or args.name or args.trials or args.hyperparameters:
             raise ValueError("--resume continues a study with its saved config.toml; "
                              "drop --config, --quick, --budget, --trials, --hyperparameters and --name")
         return Study.open(args.resume)
-    overrides = dict(QUICK) if args.quick else {}
+    overrides = {**QUICK, "study.name": _quick_name(args)} if args.quick else {}
     for key, value in (("study.budget", args.budget), ("study.trials", args.trials),
                        ("study.name", args.name), ("study.output_dir", args.out),
                        ("optimizers.hyperparameters", args.hyperparameters)):
@@ -164,6 +188,12 @@ def _open_study(args):
             overrides[key] = value
     resolved = config.load(args.config, overrides)
     return Study.create(resolved, Path(resolved["study"]["output_dir"]) / resolved["study"]["name"])
+
+
+def _quick_name(args) -> str:
+    """`quick`, or `<study.name>-quick` for a config's quick study (so each config has its own)."""
+    from .study import config
+    return f"{config.load(args.config)['study']['name']}-{QUICK_NAME}" if args.config else QUICK_NAME
 
 
 def _run_study(study, args) -> int:
@@ -176,20 +206,20 @@ def _run_study(study, args) -> int:
           f"{len(study.settings.seeds)} terrain seeds{speeds}, {where}", file=sys.stderr)
     started = time.perf_counter()
     with _executor(study, scheduler, workers) as executor:
-        study.run(executor, progress=False if args.no_progress else None)
+        study.execute(executor, progress=False if args.no_progress else None)
     print(f"finished in {time.perf_counter() - started:.1f} s; results in {study.directory}/", file=sys.stderr)
     return _report(study.directory)
 
 
 def _executor(study, scheduler: str, workers):
     """The local guarded pool, or a Dask cluster: the study cannot tell them apart."""
-    from . import evaluation
+    from .sim import tasks
     fmu = study.config["study"]["fmu"] or None
     if scheduler:
-        from .cluster import dask_executor, parse_scheduler
+        from .sim.cluster import dask_executor, parse_scheduler
         parse_scheduler(scheduler)
         return dask_executor(scheduler, study.settings, study.terrain_dir, fmu)
-    return evaluation.make_pool(study.settings, study.terrain_dir, fmu, workers)
+    return tasks.make_pool(study.settings, study.terrain_dir, fmu, workers)
 
 
 def _report(directory: Path) -> int:
@@ -207,13 +237,15 @@ def command_report(args) -> int:
 
 
 def command_compare(args) -> int:
-    from . import compare
+    from .analysis import compare
+    from .reports import comparison
     seeds = (args.seeds or tuple(range(101, 121))) if args.rescore else None
     if args.seeds and not args.rescore:
         raise ValueError("--seeds chooses the terrain for --rescore: add --rescore")
-    result = compare.run_compare(args.inputs, Path(args.out), rescore_seeds=seeds, fmu_path=args.fmu,
-                                 workers=args.workers, all_runs=args.all_runs)
-    print(compare.format_comparison(result))
+    result = compare.compare_tunings(args.inputs, Path(args.out), rescore_seeds=seeds, fmu_path=args.fmu,
+                                     workers=args.workers, all_runs=args.all_runs)
+    comparison.write_comparison(result)
+    print(comparison.format_comparison(result))
     return 0
 
 
@@ -226,10 +258,18 @@ def build_parser() -> argparse.ArgumentParser:
     source = sim.add_mutually_exclusive_group()
     source.add_argument("--design", help="'k1=4.4,b_RL=0.24' (others default) or 8 comma-separated "
                                          "values in kN/m, kN.s/m, m/s (default: the paper's default)")
-    source.add_argument("--from-csv", metavar="FILE", help="take the design from a results CSV row")
-    sim.add_argument("--row", help="with --from-csv: the row number, or 'best' (lowest score)")
+    source.add_argument("--from-csv", metavar="FILE",
+                        help="take the design from a results CSV row; a CSV inside a study folder is "
+                             "scored on that study's problem")
+    source.add_argument("--study", metavar="DIR", help="a weighting's best design of the study in DIR, "
+                                                       "scored on the study's problem")
+    sim.add_argument("--row", help="with --from-csv: the row number, counted from 0 (the first row under "
+                                   "the header), or 'best' (lowest score)")
+    sim.add_argument("--weighting", metavar="W_GF,W_RC",
+                     help="with --study or --from-csv: that weighting's best row, e.g. 0.5,0.5")
     sim.add_argument("--config", help="a study's TOML config: its model, terrain, solver, seeds, speeds "
-                                      "and limits (default: the paper's); the flags below override it")
+                                      "and limits (default: the study's of --study or --from-csv, else the "
+                                      "paper's); the flags below override it")
     sim.add_argument("--seeds", type=parse_seeds, help="terrain seeds to score on (default: 1-20)")
     sim.add_argument("--speeds", type=parse_speeds,
                      help="riding speeds to score every seed at, m/s, e.g. 3,5,8 (default: the terrain's "
@@ -246,11 +286,13 @@ def build_parser() -> argparse.ArgumentParser:
                           "the simulated telemetry")
     sim.add_argument("--out", default="results/simulate", help="output folder (default: %(default)s)")
     sim.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu, built if missing)")
-    sim.set_defaults(run=command_simulate)
+    sim.set_defaults(handler=command_simulate)
 
     run = commands.add_parser("run", help="run the study (default: the paper's 7 optimizers x 3 weightings)")
     run.add_argument("--config", help="TOML file overriding the paper's study (see docs/configuration.md)")
-    run.add_argument("--quick", action="store_true", help="a short taste: 60 calls per run on 5 seeds")
+    run.add_argument("--quick", action="store_true",
+                     help="a short taste: 60 calls per run on 5 seeds, into <output_dir>/quick (or "
+                          "<study.name>-quick with --config; --name chooses another)")
     run.add_argument("--budget", type=int, help="objective calls per run (study.budget)")
     run.add_argument("--trials", type=int, help="independent runs per optimizer and weighting")
     run.add_argument("--hyperparameters", metavar="PRESET",
@@ -263,11 +305,11 @@ def build_parser() -> argparse.ArgumentParser:
                                          "of N workers (needs `pip install -e '.[dask]'`)")
     run.add_argument("--resume", metavar="DIR", help="continue the killed study in DIR")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
-    run.set_defaults(run=command_run)
+    run.set_defaults(handler=command_run)
 
     rep = commands.add_parser("report", help="regenerate a study's tables and figures from its CSVs")
     rep.add_argument("study", help="the study folder, e.g. results/paper")
-    rep.set_defaults(run=command_report)
+    rep.set_defaults(handler=command_report)
 
     cmp_ = commands.add_parser("compare", help="tunings from saved results side by side")
     cmp_.add_argument("inputs", nargs="+", help="study folders or CSV files with design columns")
@@ -278,13 +320,15 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", default="results/compare", help="output folder (default: %(default)s)")
     cmp_.add_argument("--workers", type=int, help="worker processes for scoring")
     cmp_.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu)")
-    cmp_.set_defaults(run=command_compare)
+    cmp_.set_defaults(handler=command_compare)
 
     ter = commands.add_parser("terrain", help="export a seed's terrain table as CSV for any FMI tool")
     ter.add_argument("--seed", type=int, required=True)
     ter.add_argument("--out", required=True, help="CSV to write (time,y_ground)")
-    ter.add_argument("--duration", type=positive, default=10.0, help="run length, s (default: 10)")
-    ter.add_argument("--speed", type=positive, default=5.0, help="horizontal speed, m/s (default: 5)")
+    ter.add_argument("--study", metavar="DIR", help="the terrain of a study: exactly the table it scored seed K on")
+    ter.add_argument("--duration", type=positive, help="ride length, s (default: 10)")
+    ter.add_argument("--speed", type=positive, help="horizontal speed, m/s (default: 5; with --study one "
+                                                    "of its speeds, by default its terrain's)")
     ter.add_argument("--source", choices=tuple(terrain.SOURCES),
                      help="terrain source (default: the one whose settings are given, else paper)")
     ter.add_argument("--class", dest="iso_class", choices=tuple(terrain.ISO_CLASSES),
@@ -294,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
     ter.add_argument("--profile-file", metavar="CSV", help="profile: a trail profile, CSV distance,height (m)")
     ter.add_argument("--full-resolution", action="store_true",
                      help="every 0.1 ms sample instead of the 1 ms table the FMU is given")
-    ter.set_defaults(run=command_terrain)
+    ter.set_defaults(handler=command_terrain)
     return parser
 
 
@@ -336,7 +380,7 @@ def main(argv=None) -> int:
     Ctrl-C is `interrupted` and 130."""
     args = build_parser().parse_args(argv)
     try:
-        return args.run(args)
+        return args.handler(args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

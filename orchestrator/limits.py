@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+import numpy as np
+
 from . import design
 
 ACTIVE_TOLERANCE = 0.01     # within 1 % of the bound's magnitude
@@ -58,6 +60,28 @@ class RideFacts:
     @property
     def rim_time_percent(self) -> float:
         return 100.0 * self.rim_time / self.duration
+
+
+def sag_percent(static_outputs) -> float:
+    """Static sag, % of travel, from the FMU's outputs at static equilibrium (x1 = -1 is full travel)."""
+    return -100.0 * static_outputs["x1"]
+
+
+def tire_compression_percent(static_outputs) -> float:
+    """Static tire compression, % of its unloaded height (x2 = 0 is the rim on the ground)."""
+    return 100.0 * (1.0 - static_outputs["x2"])
+
+
+def ride_facts(static_outputs, rides, duration: float) -> RideFacts:
+    """A point's facts: its static sag and tire compression (NaN without a static
+    equilibrium) and the means over its rides of their events."""
+    def mean(name):
+        return float(np.mean([getattr(r, name) for r in rides])) if rides else math.nan
+    return RideFacts(
+        sag_percent=sag_percent(static_outputs) if static_outputs else math.nan,
+        tire_compression_percent=tire_compression_percent(static_outputs) if static_outputs else math.nan,
+        rim_strikes=mean("rim_strikes"), rim_time=mean("rim_time"), bottom_outs=mean("bottom_outs"),
+        airborne_time=mean("airborne_time"), duration=duration)
 
 
 # The quantity each limit key bounds: (label, unit, how to read it).
@@ -152,3 +176,14 @@ PLAUSIBLE = Limits(
     max_rim_strikes=3.0,                  # brief strikes on the biggest hits of a run
     max_rim_time_percent=1.0,             # more is riding on the rim
 )
+
+
+def describe(limits: Limits) -> str:
+    """The limits set, as people read them: 'k2 in [46, 131] kN/m, sag in [25, 35] %, ...'."""
+    parts = [f"{name} in [{lo:g}, {hi:g}]{UNITS[name]}" for name, lo, hi in limits.bounds]
+    if limits.sag_percent:
+        parts.append(f"sag in [{limits.sag_percent[0]:g}, {limits.sag_percent[1]:g}] %")
+    for key, (label, unit, _) in _MAXIMA.items():
+        if math.isfinite(getattr(limits, key)):
+            parts.append(f"{label} <= {getattr(limits, key):g}{unit}")
+    return ", ".join(parts)

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from orchestrator import design, terrain
-from orchestrator.evaluation import EvaluationSettings, Evaluator
+from orchestrator.problem import EvaluationSettings
+from orchestrator.sim.evaluator import Evaluator
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 import evaluate as scoring_bench  # noqa: E402
@@ -32,7 +33,7 @@ def test_the_c_loop_builds_and_scores_the_drivers_runs(fmu_path, tmp_path):
     # The same model and integrator code: equal runs, means summed in another order.
     assert c_gf == pytest.approx(point.ground_following, rel=1e-12)
     assert c_rc == pytest.approx(point.ride_comfort, rel=1e-12)
-    assert c_steps == sum(s.steps + s.rejected for s in point.seeds)
+    assert c_steps == sum(s.steps + s.rejected for s in point.rides)
 
 
 # --- bench/optimizers.py: the optimizer benchmark and its table in docs/optimizers.md ----------

@@ -13,7 +13,14 @@ import pathlib
 import pandas as pd
 import pytest
 
-from orchestrator import cli, compare, design, reports, results, simulate, terrain
+from orchestrator.analysis import compare
+from orchestrator.reports import comparison
+from orchestrator.study import results
+from orchestrator.analysis import simulate
+from orchestrator.reports import simulation
+from orchestrator.problem import TuningProblem
+from orchestrator.sim.outcomes import failed_point
+from orchestrator import cli, design, reports, terrain
 from orchestrator.reports import writer
 
 
@@ -163,8 +170,8 @@ def test_simulate_refuses_an_unphysical_design(capsys, tmp_path, given, reason):
 
 def test_simulate_report_lists_only_what_it_wrote():
     point = design.DEFAULT
-    failed = simulate.SimulationReport(simulate.evaluation.failed_point(point, "seed 1: gave up"), {}, {}, {})
-    text = simulate.format_report(failed, pathlib.Path("out"))
+    failed = simulate.SimulationReport(failed_point(point, "seed 1: gave up"), TuningProblem(), {}, {}, {})
+    text = simulation.format_report(failed, pathlib.Path("out"))
     assert text.splitlines()[-1] == "written to out/ (scores.csv, summary.csv)"
 
 
@@ -172,9 +179,9 @@ def test_simulate_report_lists_only_what_it_wrote():
 
 @pytest.mark.parametrize("command, module, function", [
     (["terrain", "--seed", "1", "--out", "t.csv"], terrain, "write_table"),
-    (["simulate"], simulate, "run"),
+    (["simulate"], simulate, "simulate_design"),
     (["report", "somewhere"], reports, "write_reports"),
-    (["compare", "somewhere"], compare, "run_compare"),
+    (["compare", "somewhere"], compare, "compare_tunings"),
 ])
 def test_ctrl_c_is_one_line_and_status_130(capsys, monkeypatch, command, module, function):
     monkeypatch.setattr(module, function, raising(KeyboardInterrupt()))

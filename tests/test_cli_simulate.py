@@ -112,7 +112,7 @@ def test_simulate_records_an_unstable_design_as_a_result(fmu_path, tmp_path):
     (["--design", "k9=1"], "unknown parameter 'k9'"),
     (["--seeds", "5-1"], "not a seed list"),
     (["--fmu", "/nonexistent/QuarterBike.fmu"], "does not exist"),
-    (["--from-csv", "/nonexistent.csv"], "cannot read results file"),
+    (["--from-csv", "/nonexistent.csv"], "'/nonexistent.csv': No such file or directory"),
 ])
 def test_simulate_bad_input_names_the_problem(tmp_path, args, message):
     result = cli("simulate", "--seeds", "1", "--out", tmp_path, *args)  # a later --seeds wins
@@ -134,8 +134,8 @@ def test_terrain_export_matches_the_generator_and_runs_in_the_fmu(fmu_path, tmp_
 
 
 def test_simulate_rides_the_terrain_of_its_config_and_flags_override_it(fmu_path, tmp_path):
-    from orchestrator import config
-    from orchestrator.evaluation import Evaluator
+    from orchestrator.study import config
+    from orchestrator.sim.evaluator import Evaluator
     study = tmp_path / "iso.toml"
     study.write_text('[terrain]\nsource = "iso8608"\niso_class = "E"\n[evaluation]\nseeds = "4-9"\n')
     out = tmp_path / "sim"
@@ -147,7 +147,7 @@ def test_simulate_rides_the_terrain_of_its_config_and_flags_override_it(fmu_path
     evaluator = Evaluator(settings, tmp_path / "terrain", fmu_path)
     try:
         for seed, rc in zip(scores["seed"], scores["ride_comfort"]):
-            assert rc == evaluator.run(design.DEFAULT, int(seed)).ride_comfort
+            assert rc == evaluator.ride(design.DEFAULT, int(seed)).ride_comfort
     finally:
         evaluator.close()
     paper = cli("simulate", "--seeds", "4-5", "--out", tmp_path / "paper", "--fmu", fmu_path)

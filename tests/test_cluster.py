@@ -12,8 +12,12 @@ from contextlib import contextmanager
 import pandas as pd
 import pytest
 
-from orchestrator import cluster, config, evaluation, results
-from orchestrator.study import Study
+from orchestrator.sim import cluster
+from orchestrator.study import config
+from orchestrator import problem
+from orchestrator.sim import evaluator, outcomes, tasks
+from orchestrator.study import results
+from orchestrator.study.runner import Study
 
 
 def small_config(tmp_path, fmu_path, name, budget=40):
@@ -25,12 +29,12 @@ def small_config(tmp_path, fmu_path, name, budget=40):
 def run_study(resolved, executor_factory):
     study = Study.create(resolved, f"{resolved['study']['output_dir']}/{resolved['study']['name']}")
     with executor_factory(study) as executor:
-        study.run(executor, progress=False)
+        study.execute(executor, progress=False)
     return pd.read_csv(study.evaluations_path).drop(columns=list(results.WALL_TIME_COLUMNS)), study
 
 
 def local_pool(study):
-    return evaluation.make_pool(study.settings, study.terrain_dir, study.config["study"]["fmu"], 2)
+    return tasks.make_pool(study.settings, study.terrain_dir, study.config["study"]["fmu"], 2)
 
 
 def dask_local(study):
@@ -95,5 +99,5 @@ def test_addresses_are_accepted():
 def test_without_dask_the_message_says_how_to_install_it(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "distributed", None)       # as if not installed
     with pytest.raises(RuntimeError, match=r"pip install -e '\.\[dask\]'"):
-        with cluster.dask_executor("local:2", evaluation.EvaluationSettings(seeds=(1,)), tmp_path):
+        with cluster.dask_executor("local:2", problem.EvaluationSettings(seeds=(1,)), tmp_path):
             pass

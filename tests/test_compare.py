@@ -9,8 +9,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import compare, design, limits, rider, telemetry
-from orchestrator.evaluation import EvaluationSettings, Evaluator
+from compare_helpers import run_compare
+from orchestrator.analysis import compare
+from orchestrator.reports import comparison
+from orchestrator.analysis import rider
+from orchestrator.analysis import telemetry
+from orchestrator import design, limits
+from orchestrator.problem import EvaluationSettings
+from orchestrator.sim.evaluator import Evaluator
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 RUN_COLUMNS = ["run_id", "optimizer", "w_gf", "w_rc", "trial", "seed", "best_score", "best_call",
@@ -110,7 +116,7 @@ def test_a_study_in_progress_loads_from_its_evaluations(tmp_path):
     (lambda d: d, "is a directory but not a study: it has neither runs.csv nor evaluations.csv"),
     (lambda d: _write(d / "few.csv", "k1,k2\n6,20\n"), "lacks the design column(s) b_RH, b_RL"),
     (lambda d: _write(d / "text.csv", ",".join(design.NAMES) + "\n6,20,1,1,soft,1,2,-2\n"),
-     "row 0: no number for b_CL"),
+     "line 2, column b_CL: the cell has 'soft'"),
     (lambda d: _write(d / "empty.csv", ""), "is empty"),
     (lambda d: _write(d / "header.csv", ",".join(design.NAMES) + "\n"), "has a header but no tuning rows"),
 ])
@@ -142,7 +148,7 @@ def _write(path, text):
 def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch):
     monkeypatch.setattr(compare, "TELEMETRY_SEEDS", 1)   # trace fewer seeds than are rescored
     settings = EvaluationSettings(seeds=(1, 2))
-    result = compare.run_compare([study], tmp_path / "out", rescore_seeds=(101, 102), fmu_path=fmu_path,
+    result = run_compare([study], tmp_path / "out", rescore_seeds=(101, 102), fmu_path=fmu_path,
                                  workers=2, settings=settings)
     table = result.table
     assert list(table["label"]) == ["demo: cma [0.5, 0.5]", "demo: gps [0.0, 1.0]"]
@@ -171,7 +177,7 @@ def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch)
             for name in ("rim_strikes", "rim_time", "bottom_outs", "airborne_time"):
                 assert row[name] == getattr(point.facts, name)
             # The telemetry is that of the tuning's traces on the first TELEMETRY_SEEDS rescoring seeds.
-            traces = [evaluator.run(x, 101, compare.TRACE_INTERVAL).trace]
+            traces = [evaluator.ride(x, 101, compare.TRACE_INTERVAL).trace]
             expected = telemetry.analyse(traces, x, fresh.model, row["label"], row["sag_percent"])
             got = result.telemetry[row["label"]]
             pd.testing.assert_frame_equal(got.zones, expected.zones)
@@ -195,7 +201,7 @@ def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch)
     assert "| demo: cma [0.5, 0.5] | [0.5, 0.5] | 3.2 |" in markdown
     assert "terrain seeds 101, 102" in markdown
     assert "plausibility judged on terrain seeds 101, 102 (the rescoring seeds)" in markdown
-    text = compare.format_comparison(result)
+    text = comparison.format_comparison(result)
     assert "rescored on terrain seeds 101, 102" in text and "demo: gps [0.0, 1.0]" in text
     assert "comparison.png" in text
 
@@ -205,7 +211,7 @@ def test_compare_without_rescoring_still_gives_the_rider_summary(study, tmp_path
     unphysical = list(design.DEFAULT)
     unphysical[0] = -1.0
     pd.DataFrame([dict(zip(design.NAMES, unphysical))]).to_csv(csv, index=False)
-    result = compare.run_compare([study, csv], tmp_path / "plain", fmu_path=fmu_path, workers=1,
+    result = run_compare([study, csv], tmp_path / "plain", fmu_path=fmu_path, workers=1,
                                  settings=EvaluationSettings(seeds=(1,)))
     table = result.table
     assert "rescored_score" not in table.columns
@@ -225,18 +231,18 @@ def test_compare_without_rescoring_still_gives_the_rider_summary(study, tmp_path
 
 
 def test_rescoring_on_the_studys_own_seeds_is_flagged(study, tmp_path, fmu_path):
-    result = compare.run_compare([study], tmp_path / "same", rescore_seeds=(3, 4), fmu_path=fmu_path,
+    result = run_compare([study], tmp_path / "same", rescore_seeds=(3, 4), fmu_path=fmu_path,
                                  workers=1, settings=EvaluationSettings(seeds=(1,)))
     assert any("seed(s) 3" in note and "not fresh" in note for note in result.notes)
     with pytest.raises(ValueError, match="rescore_seeds is empty"):
-        compare.run_compare([study], tmp_path / "none", rescore_seeds=(), fmu_path=fmu_path)
+        run_compare([study], tmp_path / "none", rescore_seeds=(), fmu_path=fmu_path)
 
 
 def test_the_studys_own_settings_are_used_by_default(tmp_path, fmu_path):
     heavy = write_runs(tmp_path / "heavy", [("cma", 0.5, 0.5, 0, 3.2, CMA_55)], name="heavy",
                        extra="duration = 2.0\n\n[model]\nm1 = 60.0\n")
     plain = write_runs(tmp_path / "plain", [("gps", 0.0, 1.0, 0, 5.8, GPS_01)], name="plain")
-    result = compare.run_compare([heavy, plain], tmp_path / "out", fmu_path=fmu_path, workers=1)
+    result = run_compare([heavy, plain], tmp_path / "out", fmu_path=fmu_path, workers=1)
     assert result.settings.model.m1 == 60.0 and result.settings.duration == 2.0
     assert result.table.loc[0, "zeta_RL"] == pytest.approx(design.damping_ratios(CMA_55, 60.0)["b_RL"])
     assert "model, solver and terrain settings: those of study heavy" in result.notes
@@ -266,10 +272,11 @@ def test_every_tuning_is_judged_on_the_settings_seeds(tmp_path, fmu_path, monkey
                                                   "broken": unphysical})
     settings = EvaluationSettings(seeds=(1, 2))
     evaluated = []
-    original = compare.evaluation.evaluate_points
-    monkeypatch.setattr(compare.evaluation, "evaluate_points",
+    from orchestrator.sim import tasks
+    original = tasks.evaluate_points
+    monkeypatch.setattr(tasks, "evaluate_points",
                         lambda pool, points: evaluated.append(len(points)) or original(pool, points))
-    result = compare.run_compare([csv], tmp_path / "out", fmu_path=fmu_path, workers=2, settings=settings)
+    result = run_compare([csv], tmp_path / "out", fmu_path=fmu_path, workers=2, settings=settings)
     assert evaluated == [3]
     assert result.settings.seeds == (1, 2) and result.telemetry_seeds == (1,)
 
@@ -305,7 +312,7 @@ def test_every_tuning_is_judged_on_the_settings_seeds(tmp_path, fmu_path, monkey
     assert "| Plausible |" in markdown and "Active limits" not in markdown
     assert any(note.startswith("plausibility judged on terrain seeds 1, 2 (the seeds of the settings given)")
                and "the default plausibility rules" in note for note in result.notes)
-    text = compare.format_comparison(result)
+    text = comparison.format_comparison(result)
     assert "Plausible" in text and "no: " in text and "static tire compression" in text
     assert "Active limits" not in text
 
@@ -315,7 +322,7 @@ def test_a_constrained_comparison_names_the_active_limits(tmp_path, fmu_path):
     csv = tunings_file(tmp_path / "tunings.csv", {"on the bound": on_bound, "default": design.DEFAULT})
     settings = dataclasses.replace(EvaluationSettings(seeds=(1, 2)),
                                    constraint_limits=limits.Limits(bounds=(("k2", 46.0, 131.0),)))
-    result = compare.run_compare([csv], tmp_path / "out", rescore_seeds=(101,), fmu_path=fmu_path,
+    result = run_compare([csv], tmp_path / "out", rescore_seeds=(101,), fmu_path=fmu_path,
                                  workers=2, settings=settings)
     assert result.constrained and result.settings.seeds == (101,)
     saved = pd.read_csv(tmp_path / "out" / "comparison.csv", keep_default_na=False)
@@ -333,4 +340,4 @@ def test_a_constrained_comparison_names_the_active_limits(tmp_path, fmu_path):
                for note in result.notes)
     assert any(note.startswith("active limits: the constraint limits of the settings given")
                for note in result.notes)
-    assert "Active limits" in compare.format_comparison(result)
+    assert "Active limits" in comparison.format_comparison(result)

@@ -5,7 +5,8 @@ import tomllib
 
 import pytest
 
-from orchestrator import config, design
+from orchestrator.study import config
+from orchestrator import design
 
 
 def test_default_config_is_the_papers_study():
@@ -31,7 +32,7 @@ def test_trials_get_their_own_recorded_seeds():
     c = config.load(None, {"study.trials": 3, "study.seed": 10, "study.optimizers": ["gps"],
                            "study.weightings": [[0.5, 0.5]]})
     specs = config.runs_of(c)
-    assert [(s.run_id, s.seed) for s in specs] == [("gps_w0.5-0.5_t0", 10), ("gps_w0.5-0.5_t1", 11),
+    assert [(s.run_id, s.random_seed) for s in specs] == [("gps_w0.5-0.5_t0", 10), ("gps_w0.5-0.5_t1", 11),
                                                    ("gps_w0.5-0.5_t2", 12)]
 
 

@@ -9,8 +9,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import compare, design, reports
-from orchestrator.evaluation import EvaluationSettings
+from compare_helpers import run_compare
+from orchestrator.analysis import compare
+from orchestrator.reports import comparison
+from orchestrator import design, reports
+from orchestrator.problem import EvaluationSettings
 from orchestrator.reports import profiles
 from orchestrator.reports.figures import profile_styles
 
@@ -210,10 +213,10 @@ def test_one_trial_per_cell_writes_no_profiles(tmp_path):
 
 
 def test_the_figures_colours_are_the_other_figures(hand_study):
-    from orchestrator.plots import _optimizer_colours
+    from orchestrator.reports.style import optimizer_colours
     table, _ = profiles.study_profiles(hand_study)
     styles = profile_styles(table)
-    colours = _optimizer_colours(["GPS", "CMA"])       # as the convergence figure, in the paper's order
+    colours = optimizer_colours(["GPS", "CMA"])       # as the convergence figure, in the paper's order
     assert {label: s["color"] for label, s in styles.items()} == colours
     assert {s["ls"] for s in styles.values()} == {"-"}
 
@@ -273,7 +276,7 @@ def test_compare_of_a_paper_and_a_tuned_study_writes_comparison_profiles(tmp_pat
     paper = write_study(tmp_path / "paper_study", SMALL, "p", preset="paper")
     tuned = write_study(tmp_path / "tuned_study", BETTER, "t", preset="tuned")
     out = tmp_path / "out"
-    result = compare.run_compare([paper, tuned], out, fmu_path=fmu_path, workers=2,
+    result = run_compare([paper, tuned], out, fmu_path=fmu_path, workers=2,
                                  settings=EvaluationSettings(seeds=(1,)))
     names = {p.name for p in result.paths}
     assert {"comparison.csv", "comparison_profiles.csv", "comparison_profiles.png"} <= names
@@ -283,9 +286,9 @@ def test_compare_of_a_paper_and_a_tuned_study_writes_comparison_profiles(tmp_pat
     assert set(saved["tau"]) == {0.1, 0.001}
     assert list(saved["fraction"]) == pytest.approx(list(result.profiles["fraction"]))
     assert "[comparison_profiles.png](comparison_profiles.png)" in (out / "comparison.md").read_text()
-    assert "comparison_profiles.csv" in compare.format_comparison(result)
+    assert "comparison_profiles.csv" in comparison.format_comparison(result)
 
-    alone = compare.run_compare([paper], tmp_path / "alone", fmu_path=fmu_path, workers=1,
+    alone = run_compare([paper], tmp_path / "alone", fmu_path=fmu_path, workers=1,
                                 settings=EvaluationSettings(seeds=(1,)))
     assert result.profiles is not None and alone.profiles is None
     assert not (tmp_path / "alone" / "comparison_profiles.csv").exists()

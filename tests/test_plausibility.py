@@ -9,8 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import config, design, limits, results
-from orchestrator.evaluation import EvaluationSettings, Evaluator
+from orchestrator.study import config
+from orchestrator.study import results
+from orchestrator import design, limits
+from orchestrator.problem import EvaluationSettings
+from orchestrator.sim.evaluator import Evaluator
 
 STORED_PAPER_ROWS = Path(__file__).parent / "data" / "paper_study_sample.csv"
 # The evaluations.csv columns of the paper study the rows were taken from (before plausibility).
@@ -55,7 +58,7 @@ def test_a_tuning_on_its_rims_is_implausible_and_says_why(paper):
 def test_ride_facts_are_the_means_of_the_seeds_events(paper):
     point = paper.evaluate(design.DEFAULT)
     for name in ("rim_strikes", "rim_time", "bottom_outs", "airborne_time"):
-        assert getattr(point.facts, name) == pytest.approx(np.mean([getattr(s, name) for s in point.seeds]))
+        assert getattr(point.facts, name) == pytest.approx(np.mean([getattr(s, name) for s in point.rides]))
     static = paper.static_outputs(design.DEFAULT)
     assert point.facts.sag_percent == pytest.approx(-100.0 * static["x1"])
     assert point.facts.tire_compression_percent == pytest.approx(100.0 * (1.0 - static["x2"]))

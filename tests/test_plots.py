@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 from matplotlib import _pylab_helpers
 
-from orchestrator import plots
+from orchestrator import physics
+from orchestrator.reports import figures, run_figures
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MIN_BYTES = 5_000
@@ -46,7 +47,7 @@ def synthetic_trace(params=PARAMS, duration=2.0, dt=1e-3) -> pd.DataFrame:
     gap = np.maximum(0.0, x2 - 1)
     return pd.DataFrame({
         "time": t, "y1": y1, "v1": v1, "a1": a1, "y2": y2, "v2": v2, "a2": np.gradient(v2, t),
-        "yg": yg, "x1": x1, "x2": x2, "v_net": v_net, "b1": plots.damping_curve(params, v_net),
+        "yg": yg, "x1": x1, "x2": x2, "v_net": v_net, "b1": physics.damping_curve(params, v_net),
         "k1_mod": k1_mod, "k2_mod": k2_mod, "gap": gap,
         "int_gap": np.cumsum(gap) * dt, "int_a1_sq": np.cumsum(a1 ** 2) * dt,
     })
@@ -72,22 +73,22 @@ def trace() -> pd.DataFrame:
 
 @pytest.mark.parametrize("vn, key", [(-5.0, "b_CH"), (-1.0, "b_CL"), (0.5, "b_RL"), (5.0, "b_RH")])
 def test_damping_curve_gives_each_regime_its_coefficient(vn, key):
-    value = plots.damping_curve(PARAMS, vn)
+    value = physics.damping_curve(PARAMS, vn)
     assert isinstance(value, float)
     assert value == pytest.approx(PARAMS[key], rel=1e-6)
 
 
 def test_damping_curve_regimes_with_default_crossovers():
     params = dict(PARAMS, v_cross_R=2.0, v_cross_C=-2.0)
-    got = plots.damping_curve(params, np.array([-5.0, -1.0, 1.0, 5.0]))
+    got = physics.damping_curve(params, np.array([-5.0, -1.0, 1.0, 5.0]))
     want = [params["b_CH"], params["b_CL"], params["b_RL"], params["b_RH"]]
     np.testing.assert_allclose(got, want, rtol=1e-6)
 
 
 def test_damping_curve_steps_are_centred_on_the_crossovers():
     # Each tanh step is half way at its centre: b1 is the mean of the two neighbours.
-    at_cross_r = plots.damping_curve(PARAMS, PARAMS["v_cross_R"])
-    at_zero = plots.damping_curve(PARAMS, 0.0)
+    at_cross_r = physics.damping_curve(PARAMS, PARAMS["v_cross_R"])
+    at_zero = physics.damping_curve(PARAMS, 0.0)
     assert at_cross_r == pytest.approx(0.5 * (PARAMS["b_RL"] + PARAMS["b_RH"]), rel=1e-6)
     assert at_zero == pytest.approx(0.5 * (PARAMS["b_CL"] + PARAMS["b_RL"]), rel=1e-6)
 
@@ -102,9 +103,9 @@ def eq3a(p, q, vn):
 
 @pytest.mark.parametrize("vn", [-1.25, -0.3, 0.01, 0.97, 2.0])
 def test_damping_curve_honours_the_steepness(vn):
-    default = plots.damping_curve(PARAMS, vn)
+    default = physics.damping_curve(PARAMS, vn)
     assert default == pytest.approx(eq3a(PARAMS, 100.0, vn), rel=1e-9)
-    soft = plots.damping_curve(dict(PARAMS, damping_steepness=1.0), vn)
+    soft = physics.damping_curve(dict(PARAMS, damping_steepness=1.0), vn)
     assert soft == pytest.approx(eq3a(PARAMS, 1.0, vn), rel=1e-9)
     assert abs(soft - default) > 1.0            # the parameter is really used
 
@@ -112,13 +113,13 @@ def test_damping_curve_honours_the_steepness(vn):
 # ----------------------------------------------------------------- run figures
 
 def test_plot_positions(trace, tmp_path):
-    out = plots.plot_positions(trace, tmp_path / "positions.png", title="Synthetic run")
+    out = run_figures.plot_positions(trace, tmp_path / "positions.png", title="Synthetic run")
     assert out == tmp_path / "positions.png"
     assert_png(out)
 
 
 def test_plot_travel(trace, tmp_path):
-    out = plots.plot_travel(trace, PARAMS["k1"], PARAMS["k2"], tmp_path / "travel.png")
+    out = run_figures.plot_travel(trace, PARAMS["k1"], PARAMS["k2"], tmp_path / "travel.png")
     assert_png(out)
 
 
@@ -157,7 +158,7 @@ def shaded_time(trace: pd.DataFrame, mask: np.ndarray) -> float:
 def test_travel_figure_shades_rim_contact_apart_from_airtime():
     trace = rim_riding_trace()
     x2 = trace["x2"].to_numpy()
-    fig = plots.travel_figure(trace, PARAMS["k1"], PARAMS["k2"])
+    fig = run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"])
     labels = legend_labels(fig)
     assert "rim on the ground (x2 <= 0)" in labels and "tire airborne (x2 > 1)" in labels
     panel = fig.axes[1]                                    # under the travel curves
@@ -177,7 +178,7 @@ def test_travel_figure_shades_rim_contact_apart_from_airtime():
 
 def test_travel_figure_without_rim_contact_shades_none(trace):
     assert (trace["x2"] > 0.0).all() and (trace["x2"] > 1.0).any()
-    fig = plots.travel_figure(trace, PARAMS["k1"], PARAMS["k2"])
+    fig = run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"])
     assert "rim on the ground (x2 <= 0)" not in legend_labels(fig)
     assert "tire airborne (x2 > 1)" in legend_labels(fig)
     assert all(not shaded_spans(ax, "rim_contact") for ax in fig.axes)
@@ -186,31 +187,31 @@ def test_travel_figure_without_rim_contact_shades_none(trace):
 
 def test_travel_figure_of_a_grounded_run_has_no_shading(trace):
     grounded = trace.assign(x2=0.7 + 0.2 * np.sin(2 * np.pi * trace["time"]))
-    fig = plots.travel_figure(grounded, PARAMS["k1"], PARAMS["k2"])
+    fig = run_figures.travel_figure(grounded, PARAMS["k1"], PARAMS["k2"])
     assert not any(label.startswith(("tire airborne", "rim on")) for label in legend_labels(fig))
     assert all(c.get_gid() is None for ax in fig.axes for c in ax.collections)
 
 
 def test_positions_figure_shades_rim_contact_in_every_panel(trace):
-    fig = plots.positions_figure(rim_riding_trace())
+    fig = run_figures.positions_figure(rim_riding_trace())
     assert all(len(shaded_spans(ax, "rim_contact")) == 6 for ax in fig.axes)
     assert "rim on the ground (x2 <= 0)" in legend_labels(fig)
-    plain = plots.positions_figure(trace)
+    plain = run_figures.positions_figure(trace)
     assert all(not shaded_spans(ax, "rim_contact") for ax in plain.axes)
     assert "rim on the ground (x2 <= 0)" not in legend_labels(plain)
 
 
 def test_plot_travel_of_a_rim_riding_run(tmp_path):
-    assert_png(plots.plot_travel(rim_riding_trace(), PARAMS["k1"], PARAMS["k2"], tmp_path / "rim.png"))
+    assert_png(run_figures.plot_travel(rim_riding_trace(), PARAMS["k1"], PARAMS["k2"], tmp_path / "rim.png"))
 
 
 def test_plot_travel_rejects_non_positive_rates(trace, tmp_path):
     with pytest.raises(ValueError):
-        plots.plot_travel(trace, 0.0, PARAMS["k2"], tmp_path / "travel.png")
+        run_figures.plot_travel(trace, 0.0, PARAMS["k2"], tmp_path / "travel.png")
 
 
 def test_plot_damping(trace, tmp_path):
-    out = plots.plot_damping(trace, PARAMS, tmp_path / "damping.png")
+    out = run_figures.plot_damping(trace, PARAMS, tmp_path / "damping.png")
     assert_png(out)
 
 
@@ -220,14 +221,14 @@ def test_plot_damping(trace, tmp_path):
 ])
 def test_plot_damping_unusual_designs(tmp_path, changes):
     params = dict(PARAMS, **changes)
-    out = plots.plot_damping(synthetic_trace(params), params, tmp_path / "damping.png")
+    out = run_figures.plot_damping(synthetic_trace(params), params, tmp_path / "damping.png")
     assert_png(out)
 
 
 def test_plot_run_writes_the_three_figures(trace, tmp_path):
     directory = tmp_path / "nested" / "plots"
     open_figures = _pylab_helpers.Gcf.get_num_fig_managers()
-    paths = plots.plot_run(trace, PARAMS, directory, "seed01")
+    paths = run_figures.plot_run(trace, PARAMS, directory, "seed01")
     # Built off pyplot: nothing is registered with a GUI manager or left open.
     assert _pylab_helpers.Gcf.get_num_fig_managers() == open_figures
     assert [p.name for p in paths] == ["seed01_positions.png", "seed01_travel.png",
@@ -239,7 +240,7 @@ def test_plot_run_writes_the_three_figures(trace, tmp_path):
 
 def test_missing_column_is_reported(trace, tmp_path):
     with pytest.raises(KeyError, match="v_net"):
-        plots.plot_damping(trace.drop(columns=["v_net"]), PARAMS, tmp_path / "d.png")
+        run_figures.plot_damping(trace.drop(columns=["v_net"]), PARAMS, tmp_path / "d.png")
 
 
 # ----------------------------------------------------------------- study figures
@@ -258,14 +259,14 @@ def _histories(scale_ccd=1.0):
 
 @pytest.mark.parametrize("scale_ccd", [1.0, 1e-4])     # linear and logarithmic score axis
 def test_plot_convergence_with_infinite_scores(tmp_path, scale_ccd):
-    out = plots.plot_convergence(_histories(scale_ccd), tmp_path / "convergence.png",
+    out = figures.plot_convergence(_histories(scale_ccd), tmp_path / "convergence.png",
                                  title="Convergence")
     assert_png(out)
 
 
 def test_plot_convergence_rejects_mismatched_lengths(tmp_path):
     with pytest.raises(ValueError, match="CCD"):
-        plots.plot_convergence({"CCD": (np.arange(5), np.ones(4))}, tmp_path / "c.png")
+        figures.plot_convergence({"CCD": (np.arange(5), np.ones(4))}, tmp_path / "c.png")
 
 
 def test_plot_final_scores_with_unstable_and_missing(tmp_path):
@@ -275,13 +276,13 @@ def test_plot_final_scores_with_unstable_and_missing(tmp_path):
         "[0.5, 0.5]": [3.773, 3.495, 3.975, 3.675, 3.221, 3.301, 3.277],
         "[0.0, 1.0]": [6.057, 5.781, np.inf, 6.344, 6.215, 5.896, np.nan],
     }, index=names)
-    out = plots.plot_final_scores(table, tmp_path / "final.png")
+    out = figures.plot_final_scores(table, tmp_path / "final.png")
     assert_png(out)
 
 
 def test_plot_final_scores_all_unstable(tmp_path):
     table = pd.DataFrame({"[0.0, 1.0]": [np.inf, np.inf]}, index=["CCD", "GPS"])
-    out = plots.plot_final_scores(table, tmp_path / "final.png", title="All unstable")
+    out = figures.plot_final_scores(table, tmp_path / "final.png", title="All unstable")
     assert out.is_file()
     with open(out, "rb") as handle:
         assert handle.read(8) == PNG_SIGNATURE

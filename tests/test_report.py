@@ -79,7 +79,8 @@ def write_study(directory, scores, finished=None, name="synthetic", budget=None,
 
 def synthetic_trace(x, duration=1.0, dt=1e-3):
     """A trace with the FMU's columns whose spring and damper outputs follow design x."""
-    from orchestrator import plots
+    from orchestrator import physics
+    from orchestrator.reports import figures, run_figures
     params = design.to_fmu_parameters(x)
     t = np.arange(0.0, duration + dt / 2, dt)
     yg = -t + 0.02 * np.sin(2 * np.pi * 1.5 * t)
@@ -94,7 +95,7 @@ def synthetic_trace(x, duration=1.0, dt=1e-3):
     return pd.DataFrame({
         "time": t, "y1": y1, "v1": v1, "a1": a1, "y2": y2, "v2": v2, "a2": np.gradient(v2, t),
         "yg": yg, "x1": x1, "x2": x2, "v_net": v_net,
-        "b1": plots.damping_curve({**params, "damping_steepness": 100.0}, v_net),
+        "b1": physics.damping_curve({**params, "damping_steepness": 100.0}, v_net),
         "k1_mod": params["k1"] * (np.exp(-10 * (x1 + 1)) + np.exp(10 * x1) + 1),
         "k2_mod": params["k2"] * (0.5 * (np.tanh(100 * (1 - x2)) + 1) + np.exp(-10 * x2)),
         "gap": gap, "int_gap": np.cumsum(gap) * dt, "int_a1_sq": np.cumsum(a1 ** 2) * dt,

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from orchestrator import rider
-from orchestrator.fmu import RunOutcome
+from orchestrator.analysis import rider
+from orchestrator.sim.outcomes import RideOutcome
 
 
-def outcome(failed=False, time_reached=10.0, **events) -> RunOutcome:
-    return RunOutcome(0.1, 8.0, failed, "max_steps" if failed else "", 2000, 500, 0.01, time_reached,
+def outcome(failed=False, time_reached=10.0, **events) -> RideOutcome:
+    return RideOutcome(0.1, 8.0, failed, "max_steps" if failed else "", 2000, 500, 0.01, time_reached,
                       **events)
 
 

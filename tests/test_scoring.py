@@ -8,8 +8,11 @@ import time
 import numpy as np
 import pytest
 
-from orchestrator import design, evaluation, terrain
-from orchestrator.evaluation import EvaluationSettings, Evaluator, SolverSettings
+from orchestrator import problem
+from orchestrator.sim import evaluator, outcomes, tasks
+from orchestrator import design, terrain
+from orchestrator.problem import EvaluationSettings, SolverSettings
+from orchestrator.sim.evaluator import Evaluator
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +32,7 @@ def test_default_design_scores_as_the_design_brief_reports(evaluator):
     Those come from an independent implementation of the same model and terrain, so the
     agreement should be close; the band is +/- 25 % as the brief's figures are rounded."""
     point = evaluator.evaluate(design.DEFAULT)
-    assert not point.failed and len(point.seeds) == 20
+    assert not point.failed and len(point.rides) == 20
     assert 0.0675 < point.ground_following < 0.1125
     assert 6.3 < point.ride_comfort < 10.5
     assert point.penalty == 0.0
@@ -48,22 +51,22 @@ def test_two_evaluations_are_bit_identical(evaluator):
     x = design.parse("k1=4.4,b_RL=0.24,b_CL=0.7")
     a, b = evaluator.evaluate(x), evaluator.evaluate(x)
     assert (a.ground_following, a.ride_comfort, a.penalty) == (b.ground_following, b.ride_comfort, b.penalty)
-    assert [s.ride_comfort for s in a.seeds] == [s.ride_comfort for s in b.seeds]
+    assert [s.ride_comfort for s in a.rides] == [s.ride_comfort for s in b.rides]
     assert a.penalty > 0   # b_RL = 0.24 gives zeta 0.22 > 0.2; check the penalty is applied consistently
 
 
 def test_another_process_gives_the_same_numbers(evaluator, fmu_path, terrain_dir):
     x = design.parse("k1=5,k2=30,b_CH=0.6")
     here = evaluator.evaluate(x)
-    with evaluation.make_pool(evaluator.settings, terrain_dir, fmu_path, workers=1) as pool:
-        [there] = evaluation.evaluate_points(pool, [x])
+    with tasks.make_pool(evaluator.settings, terrain_dir, fmu_path, workers=1) as pool:
+        [there] = tasks.evaluate_points(pool, [x])
     assert (there.ground_following, there.ride_comfort) == (here.ground_following, here.ride_comfort)
-    assert [s.steps for s in there.seeds] == [s.steps for s in here.seeds]
+    assert [s.steps for s in there.rides] == [s.steps for s in here.rides]
 
 
 def test_unphysical_point_is_not_simulated(evaluator):
     point = evaluator.evaluate(design.parse("v_cross_C=1"))
-    assert point.failed and point.seeds == []
+    assert point.failed and point.rides == []
     assert point.reason.startswith("unphysical: v_cross_C")
     assert point.score((1.0, 0.0)) == math.inf
 
@@ -76,7 +79,7 @@ def test_solver_failure_is_plus_inf_with_reason_in_bounded_time(fmu_path, terrai
     ev.close()
     assert time.perf_counter() - started < 30
     assert point.failed and point.score((0.5, 0.5)) == math.inf
-    assert point.failed_seeds == [1]                      # stops at the first failed seed
+    assert point.failed_seeds == (1,)                     # stops at the first failed seed
     assert "seed 1" in point.reason and "max_steps" in point.reason
 
 
@@ -119,14 +122,14 @@ def test_settings_reject_bad_values():
 
 
 def test_traces_record_every_output_at_the_interval(evaluator):
-    outcome = evaluator.run(design.DEFAULT, 1, trace_interval=0.01)
+    outcome = evaluator.ride(design.DEFAULT, 1, trace_interval=0.01)
     trace = outcome.trace
     assert len(trace) == 1001 and trace["time"].iloc[-1] == pytest.approx(10.0)
     assert np.isfinite(trace.to_numpy()).all()
     # The traced run integrates the same way: its accumulators give the same objectives.
     assert trace["int_gap"].iloc[-1] / 10.0 == pytest.approx(outcome.ground_following, rel=1e-12)
     assert math.sqrt(trace["int_a1_sq"].iloc[-1] / 10.0) == pytest.approx(outcome.ride_comfort, rel=1e-12)
-    scored = evaluator.run(design.DEFAULT, 1)
+    scored = evaluator.ride(design.DEFAULT, 1)
     assert scored.ride_comfort == pytest.approx(outcome.ride_comfort, rel=1e-3)
 
 

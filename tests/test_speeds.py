@@ -13,8 +13,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import compare, config, design, results, simulate
-from orchestrator.evaluation import EvaluationSettings, Evaluator, SolverSettings
+from compare_helpers import run_compare
+from orchestrator.analysis import compare
+from orchestrator.reports import comparison
+from orchestrator.study import config
+from orchestrator.study import results
+from orchestrator.analysis import simulate
+from orchestrator.problem import TuningProblem
+from orchestrator.reports import simulation
+from orchestrator import design
+from orchestrator.problem import EvaluationSettings, SolverSettings
+from orchestrator.sim.evaluator import Evaluator
 
 STORED_PAPER_ROWS = Path(__file__).parent / "data" / "paper_study_sample.csv"
 STORED_COLUMNS = tuple(c for c in results.EVALUATION_COLUMNS if c not in results.PLAUSIBILITY_COLUMNS)
@@ -88,15 +97,15 @@ def test_the_default_evaluator_scores_the_stored_paper_rows_exactly(fmu_path, te
 def test_a_point_is_the_mean_over_every_seed_at_every_speed(several):
     point = several.evaluate(design.DEFAULT)
     assert not point.failed
-    assert [(s.speed, s.seed) for s in point.seeds] == list(itertools.product(SPEEDS, SEEDS))
-    assert point.ground_following == float(np.mean([s.ground_following for s in point.seeds]))
-    assert point.ride_comfort == float(np.mean([s.ride_comfort for s in point.seeds]))
-    assert point.facts.rim_strikes == pytest.approx(np.mean([s.rim_strikes for s in point.seeds]))
+    assert [(s.speed, s.seed) for s in point.rides] == list(itertools.product(SPEEDS, SEEDS))
+    assert point.ground_following == float(np.mean([s.ground_following for s in point.rides]))
+    assert point.ride_comfort == float(np.mean([s.ride_comfort for s in point.rides]))
+    assert point.facts.rim_strikes == pytest.approx(np.mean([s.rim_strikes for s in point.rides]))
     for speed, (gf, rc) in point.by_speed.items():
-        runs = [s for s in point.seeds if s.speed == speed]
+        runs = [s for s in point.rides if s.speed == speed]
         assert (gf, rc) == (np.mean([s.ground_following for s in runs]), np.mean([s.ride_comfort for s in runs]))
     assert point.by_speed[3.0] != point.by_speed[5.0]      # another speed, another ride
-    assert list(point.per_speed(SPEEDS)) == SPEED_COLUMNS
+    assert list(results.per_speed_columns(point, SPEEDS)) == SPEED_COLUMNS
 
 
 def test_the_terrains_own_speed_scores_as_the_single_speed_evaluation(several, single):
@@ -115,8 +124,8 @@ def test_a_failed_run_names_its_seed_and_speed(fmu_path, terrain_dir):
     try:
         point = evaluator.evaluate(design.DEFAULT)
         assert point.failed and point.reason.startswith("seed 1 at 5 m/s: integration stopped")
-        assert [(s.speed, s.seed) for s in point.seeds] == [(3.0, 1), (3.0, 2), (5.0, 1)]  # stops there
-        assert point.failed_seeds == [1] and set(point.per_speed(SPEEDS).values()) == {math.inf}
+        assert [(s.speed, s.seed) for s in point.rides] == [(3.0, 1), (3.0, 2), (5.0, 1)]  # stops there
+        assert point.failed_seeds == (1,) and set(results.per_speed_columns(point, SPEEDS).values()) == {math.inf}
         assert alone.evaluate(design.DEFAULT).reason.startswith("seed 1: integration stopped")
     finally:
         evaluator.close()
@@ -125,10 +134,11 @@ def test_a_failed_run_names_its_seed_and_speed(fmu_path, terrain_dir):
 
 def test_simulate_shows_each_runs_speed_only_when_speeds_are_set(several, single):
     x = design.DEFAULT
-    by_speed = simulate.seed_table(simulate.SimulationReport(several.evaluate(x), {}, {}, {}, speeds=SPEEDS))
-    alone = simulate.seed_table(simulate.SimulationReport(single.evaluate(x), {}, {}, {}))
-    assert list(alone.columns) == list(simulate.SEED_COLUMNS)
-    assert list(by_speed.columns) == ["seed", "speed", *simulate.SEED_COLUMNS[1:]]
+    with_speeds = TuningProblem(settings=several.settings)
+    by_speed = simulation.ride_table(simulate.SimulationReport(several.evaluate(x), with_speeds, {}, {}, {}))
+    alone = simulation.ride_table(simulate.SimulationReport(single.evaluate(x), TuningProblem(), {}, {}, {}))
+    assert list(alone.columns) == list(simulation.RIDE_COLUMNS)
+    assert list(by_speed.columns) == ["seed", "speed", *simulation.RIDE_COLUMNS[1:]]
     assert by_speed["speed"].tolist() == [v for v in SPEEDS for _ in SEEDS]
 
 
@@ -193,7 +203,7 @@ def test_a_study_resumed_with_other_speeds_is_refused(speeds_study, tmp_path, wi
 
 
 def test_compare_rescores_at_the_studys_speeds(speeds_study, fmu_path, terrain_dir, tmp_path):
-    compared = compare.run_compare([speeds_study], tmp_path / "compare", rescore_seeds=(7,), fmu_path=fmu_path,
+    compared = run_compare([speeds_study], tmp_path / "compare", rescore_seeds=(7,), fmu_path=fmu_path,
                                    workers=1)
     row = compared.table.iloc[0]
     evaluator = Evaluator(EvaluationSettings(seeds=(7,), speeds=SPEEDS), terrain_dir, fmu_path)

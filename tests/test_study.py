@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import design, results
+from orchestrator.study import results
+from orchestrator import design
 
 SMALL = """
 [study]
@@ -158,7 +159,7 @@ def test_a_study_recorded_before_a_key_existed_resumes(small_study, tmp_path):
     import json
     import shutil
 
-    from orchestrator import config as study_config
+    from orchestrator.study import config as study_config
     directory = tmp_path / "older"
     shutil.copytree(small_study[0], directory)
     record = json.loads((directory / "fingerprint.json").read_text())

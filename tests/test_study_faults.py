@@ -17,9 +17,13 @@ import pandas as pd
 import psutil
 import pytest
 
-from orchestrator import config, design, evaluation, results, terrain
-from orchestrator.study import Study, StudyLock
-from orchestrator.workers import GuardedPool
+from orchestrator.study import config
+from orchestrator import problem
+from orchestrator.sim import evaluator, outcomes, tasks
+from orchestrator.study import results
+from orchestrator import design, terrain
+from orchestrator.study.runner import Study, StudyLock
+from orchestrator.sim.workers import GuardedPool
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 from faults import wait_for_rows, workers_of  # noqa: E402  (the long version's helpers)
@@ -159,8 +163,8 @@ def test_ctrl_c_stops_the_workers_and_the_study_resumes(undisturbed, fmu_path, t
 
 def start_worker_crashing_on(point, *worker_args):
     """Pool initializer: a worker whose process dies whenever it is asked to score point."""
-    evaluation.start_worker(*worker_args)
-    evaluator = evaluation.worker_evaluator()
+    tasks.start_worker(*worker_args)
+    evaluator = tasks.worker_evaluator()
     evaluate = evaluator.evaluate
 
     def crash_on_point(x):
@@ -180,7 +184,7 @@ def test_a_point_that_kills_every_worker_scores_inf_and_the_study_goes_on(fmu_pa
     terrain.ensure_tables(study.settings.seeds, study.settings.terrain, study.terrain_dir)
     with GuardedPool(2, start_worker_crashing_on,
                      (start_point, study.settings, str(study.terrain_dir), str(fmu_path))) as pool:
-        study.run(pool, progress=False)
+        study.execute(pool, progress=False)
     rows = pd.read_csv(study.evaluations_path)
     crashed = rows[(rows[list(design.NAMES)].to_numpy() == start_point).all(axis=1)]
     assert len(rows) == 20 and len(crashed) >= 1

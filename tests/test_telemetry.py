@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import design, telemetry
-from orchestrator.evaluation import ModelConstants
+from orchestrator.analysis import telemetry
+from orchestrator import design
+from orchestrator.problem import ModelConstants
 
 MODEL = ModelConstants()           # m1 50 kg, m2 5 kg, stroke 0.2 m
 X = design.DEFAULT                 # k1 6 kN/m, k2 20 kN/m, crossovers -2 and 2 m/s

@@ -9,9 +9,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import design, telemetry, telemetry_plots
-from orchestrator.evaluation import ModelConstants
-from orchestrator.telemetry import SUMMARY_COLUMNS, ZONE_COLUMNS, ZONES, Histogram, Telemetry
+from orchestrator.analysis import telemetry
+from orchestrator.reports import telemetry_sheet
+from orchestrator import design
+from orchestrator.problem import ModelConstants
+from orchestrator.analysis.telemetry import SUMMARY_COLUMNS, ZONE_COLUMNS, ZONES, Histogram, Telemetry
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 ZONE_SHARES = (6.5, 41.0, 37.25, 15.25)           # HSC LSC LSR HSR, % of time
@@ -87,22 +89,22 @@ def measured() -> Telemetry:
 # --------------------------------------------------------------------------- the sheet
 
 def test_the_sheet_is_a_deterministic_png(simulated, tmp_path):
-    first = telemetry_plots.plot_telemetry(simulated, tmp_path / "a" / "telemetry.png")
-    second = telemetry_plots.plot_telemetry(simulated, tmp_path / "telemetry_again.png")
+    first = telemetry_sheet.plot_telemetry(simulated, tmp_path / "a" / "telemetry.png")
+    second = telemetry_sheet.plot_telemetry(simulated, tmp_path / "telemetry_again.png")
     assert first == tmp_path / "a" / "telemetry.png"
     assert_png(first)
     assert first.read_bytes() == second.read_bytes()
 
 
 def test_each_zone_is_labelled_with_its_share_of_time(simulated):
-    fig = telemetry_plots.telemetry_figure(simulated)
+    fig = telemetry_sheet.telemetry_figure(simulated)
     texts = texts_of(fig)
     for zone, share in zip(ZONES, ZONE_SHARES):
         assert any(t.startswith(f"{zone} {share:.1f} %") for t in texts), (zone, texts)
 
 
 def test_the_travel_panel_marks_sag_stroke_limits_and_overflow(simulated):
-    fig = telemetry_plots.telemetry_figure(simulated)
+    fig = telemetry_sheet.telemetry_figure(simulated)
     travel = fig.axes[0]
     vertical = {round(line.get_xdata()[0], 6) for line in travel.get_lines()}
     assert {0.0, 100.0, 28.0} <= vertical
@@ -121,44 +123,44 @@ def test_the_travel_panel_marks_sag_stroke_limits_and_overflow(simulated):
 
 
 def test_the_velocity_panel_draws_the_crossovers(simulated):
-    fig = telemetry_plots.telemetry_figure(simulated)
+    fig = telemetry_sheet.telemetry_figure(simulated)
     vertical = {round(line.get_xdata()[0], 6) for line in fig.axes[1].get_lines()}
     assert {-1.0, 0.0, 0.8} <= vertical
 
 
 def test_a_crossover_far_off_scale_still_labels_its_zone(simulated):
     far = synthetic_telemetry(crossovers=(-5.3, 0.8), shares=(0.0, 47.5, 37.25, 15.25))
-    fig = telemetry_plots.telemetry_figure(far)
+    fig = telemetry_sheet.telemetry_figure(far)
     low, _ = fig.axes[1].get_xlim()
     assert low > -5.3
     assert any(t.startswith("HSC 0.0 %") and "off scale" in t for t in texts_of(fig))
 
 
 def test_airtimes_and_bottom_outs_are_stated(simulated):
-    table = airtime_table(telemetry_plots.telemetry_figure(simulated))
+    table = airtime_table(telemetry_sheet.telemetry_figure(simulated))
     assert table == {"airtimes": ["3"], "mean duration": ["0.160 s"], "longest": ["0.310 s"],
                      "bottom-outs": ["2"]}
 
 
 def test_a_design_that_never_leaves_the_ground(tmp_path):
     grounded = synthetic_telemetry(airtimes=(), bottom_outs=0)
-    fig = telemetry_plots.telemetry_figure(grounded)
+    fig = telemetry_sheet.telemetry_figure(grounded)
     assert "the tire never left the ground" in texts_of(fig)
     assert airtime_table(fig)["airtimes"] == ["0"] and airtime_table(fig)["longest"] == ["-"]
-    assert_png(telemetry_plots.plot_telemetry(grounded, tmp_path / "grounded.png"))
+    assert_png(telemetry_sheet.plot_telemetry(grounded, tmp_path / "grounded.png"))
 
 
 def test_the_spectrum_marks_the_natural_frequencies(simulated):
-    spectrum = telemetry_plots.telemetry_figure(simulated).axes[3]
+    spectrum = telemetry_sheet.telemetry_figure(simulated).axes[3]
     vertical = {round(line.get_xdata()[0], 6) for line in spectrum.get_lines()[1:]}
     assert vertical == {1.7, 12.0}
     assert spectrum.get_xscale() == "log"
 
 
 def test_a_measured_ride_is_overlaid_with_the_model_caveat(simulated, measured, tmp_path):
-    fig = telemetry_plots.telemetry_figure(simulated, measured)
+    fig = telemetry_sheet.telemetry_figure(simulated, measured)
     texts = texts_of(fig)
-    assert any(telemetry_plots.MODEL_CAVEAT in t for t in texts)
+    assert any(telemetry_sheet.MODEL_CAVEAT in t for t in texts)
     for panel in (fig.axes[0], fig.axes[1], fig.axes[3]):
         labels = [t.get_text() for t in panel.get_legend().get_texts()]
         assert labels == ["soft", "measured: run.csv"]
@@ -168,13 +170,13 @@ def test_a_measured_ride_is_overlaid_with_the_model_caveat(simulated, measured, 
     assert table["airtimes"] == ["3", "n/a"] and table["bottom-outs"] == ["2", "0"]
     # Its bins are twice as wide: drawn per the simulated bin width, and the axis says so.
     assert fig.axes[0].get_ylabel() == "Time [% per 2.5 %]"
-    assert_png(telemetry_plots.plot_telemetry(simulated, tmp_path / "vs.png", measured, "Soft vs ride"))
+    assert_png(telemetry_sheet.plot_telemetry(simulated, tmp_path / "vs.png", measured, "Soft vs ride"))
 
 
 def test_without_a_measured_ride_there_is_no_caveat(simulated):
-    fig = telemetry_plots.telemetry_figure(simulated, title="My tuning")
+    fig = telemetry_sheet.telemetry_figure(simulated, title="My tuning")
     texts = texts_of(fig)
-    assert not any(telemetry_plots.MODEL_CAVEAT in t for t in texts)
+    assert not any(telemetry_sheet.MODEL_CAVEAT in t for t in texts)
     assert "My tuning" in texts
     assert fig.axes[0].get_ylabel() == "Time [%] (bins of 2.5 %)"
 
@@ -182,7 +184,7 @@ def test_without_a_measured_ride_there_is_no_caveat(simulated):
 def test_a_malformed_histogram_is_refused(simulated):
     simulated.travel = Histogram(np.arange(5.0), np.ones(5))
     with pytest.raises(ValueError, match="5 edges for 5 bins"):
-        telemetry_plots.telemetry_figure(simulated)
+        telemetry_sheet.telemetry_figure(simulated)
 
 
 def test_the_analysis_of_a_trace_draws(tmp_path):
@@ -192,12 +194,12 @@ def test_the_analysis_of_a_trace_draws(tmp_path):
     trace = pd.DataFrame({"time": t, "x1": x1, "v_net": np.gradient(0.2 * x1, t),
                           "gap": np.maximum(0.0, np.sin(2 * np.pi * 0.5 * t) - 0.9)})
     analysed = telemetry.analyse([trace], design.DEFAULT, ModelConstants(), "sine", sag_percent=30.0)
-    fig = telemetry_plots.telemetry_figure(analysed)
+    fig = telemetry_sheet.telemetry_figure(analysed)
     shares = analysed.zones.set_index("zone")["time_percent"]
     for zone in ZONES:
         assert any(t.startswith(f"{zone} {shares[zone]:.1f} %") for t in texts_of(fig))
     assert analysed.airtimes.size == 2 and airtime_table(fig)["airtimes"] == ["2"]
-    assert_png(telemetry_plots.plot_telemetry(analysed, tmp_path / "sine.png"))
+    assert_png(telemetry_sheet.plot_telemetry(analysed, tmp_path / "sine.png"))
 
 
 # --------------------------------------------------------------------------- the overlay
@@ -209,14 +211,14 @@ def tunings() -> dict[str, Telemetry]:
 
 
 def test_the_overlay_is_a_deterministic_png(tmp_path):
-    first = telemetry_plots.plot_telemetry_overlay(tunings(), tmp_path / "overlay.png")
-    second = telemetry_plots.plot_telemetry_overlay(tunings(), tmp_path / "overlay_again.png")
+    first = telemetry_sheet.plot_telemetry_overlay(tunings(), tmp_path / "overlay.png")
+    second = telemetry_sheet.plot_telemetry_overlay(tunings(), tmp_path / "overlay_again.png")
     assert_png(first)
     assert first.read_bytes() == second.read_bytes()
 
 
 def test_the_overlay_groups_the_zone_shares_per_tuning():
-    fig = telemetry_plots.telemetry_overlay_figure(tunings(), title="Two tunings")
+    fig = telemetry_sheet.telemetry_overlay_figure(tunings(), title="Two tunings")
     zones = fig.axes[2]
     heights = [round(bar.get_height(), 6) for bar in zones.patches if bar.get_width() < 0.5]
     assert heights == [*ZONE_SHARES, 2.0, 50.0, 44.0, 4.0]
@@ -230,4 +232,4 @@ def test_the_overlay_groups_the_zone_shares_per_tuning():
 
 def test_nothing_to_overlay_is_an_error():
     with pytest.raises(ValueError, match="no telemetry to overlay"):
-        telemetry_plots.telemetry_overlay_figure({})
+        telemetry_sheet.telemetry_overlay_figure({})

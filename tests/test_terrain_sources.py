@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from orchestrator import cli, config, terrain
+from orchestrator.study import config
+from orchestrator import cli, terrain
 from orchestrator.terrain import iso8608, measured
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,7 +9,7 @@ from concurrent.futures import CancelledError
 import psutil
 import pytest
 
-from orchestrator.workers import GuardedPool, WorkerLost, WorkerStartFailed
+from orchestrator.sim.workers import GuardedPool, WorkerLost, WorkerStartFailed
 
 
 def square(x):

@@ -8,7 +8,7 @@
 - formatting: how weightings, optimizers and scores are named and printed;
 - writer: write_reports, which writes all of them into ``<study>/reports/``.
 """
-from ..results import EVALUATION_COLUMNS, RUN_COLUMNS
+from ..study.results import EVALUATION_COLUMNS, RUN_COLUMNS
 from .figures import convergence_histories
 from .profiles import TAUS, data_profiles, hyperparameter_preset, labelled, solve_calls
 from .formatting import display_name, markdown_table, weighting_label, weighting_text

@@ -5,13 +5,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
 
-from .. import design
-from ..evaluation import ModelConstants
+from .. import design, limits
+from ..analysis import telemetry
+from ..physics import implied_k1
+from ..study.results import best_tag, read_best_static
+from . import run_figures, style
+from .telemetry_sheet import write_sheet
 from .formatting import display_name, weighting_label, weighting_text
 from .statistics import quantile
 from .study_results import StudyResults, cell_runs
@@ -47,94 +54,93 @@ def convergence_histories(study: StudyResults, weighting) -> dict[str, tuple[np.
 
 def convergence_figures(study: StudyResults, out: Path) -> list[tuple[str, Path]]:
     """convergence_w{w_gf}-{w_rc}.png of each weighting, with the weighting's text."""
-    from .. import plots
     figures = []
     for w in study.weightings:
         path = out / f"convergence_{weighting_label(*w)}.png"
         title = f"{study.name}: convergence, weights [GF, RC] = {weighting_text(*w)}"
-        figures.append((weighting_text(*w), plots.plot_convergence(convergence_histories(study, w),
+        figures.append((weighting_text(*w), plot_convergence(convergence_histories(study, w),
                                                                    path, title)))
     return figures
 
 
 def final_scores_figure(study: StudyResults, t1: Table1, out: Path) -> Path:
     """final_scores.png: Table 1's score of every optimizer for every weighting."""
-    from .. import plots
     final = t1.frame.set_index("optimizer")[[f"{weighting_label(*w)}_score" for w in study.weightings]]
     final.index = [display_name(o) for o in final.index]
     final.columns = [weighting_text(*w) for w in study.weightings]
-    return plots.plot_final_scores(
+    return plot_final_scores(
         final, out / "final_scores.png",
         f"{study.name}: best score per optimizer" + (" (median over trials)" if t1.trials else ""))
 
 
-def _model_constants(config: dict) -> dict[str, float]:
-    constants = dataclasses.asdict(ModelConstants())
-    model = config.get("model") if isinstance(config.get("model"), dict) else {}
-    for key, value in model.items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            constants[key] = float(value)
-    return constants
-
-
-def _implied_k1(trace: pd.DataFrame, ramp: float) -> float:
-    x1 = trace["x1"].to_numpy(dtype=float)
-    multiplier = np.exp(-ramp * (x1 + 1.0)) + np.exp(ramp * x1) + 1.0
-    ratio = trace["k1_mod"].to_numpy(dtype=float) / multiplier
-    ratio = ratio[np.isfinite(ratio)]
-    return float(np.median(ratio)) if ratio.size else math.nan
-
-
 def trace_figures(study: StudyResults, best: pd.DataFrame, out: Path,
                   notes: list[str]) -> list[tuple[str, list[Path]]]:
-    """The run figures of each weighting's best design (a row of Table 2) from its traces,
-    with what they show; what could not be drawn is added to notes."""
-    constants = _model_constants(study.config)
+    """The ride figures and the telemetry sheet of each weighting's best design (a row of
+    Table 2) from the traces the study recorded, with what they show; what could not be drawn
+    is added to notes. The sheets go to <study>/telemetry/best_w<w_gf>-<w_rc>/."""
+    constants = dataclasses.asdict(study.problem.settings.model)
     traces_dir = study.directory / "traces"
     figures = []
     for _, row in best.iterrows():
         if math.isinf(row["score"]):
             continue
-        tag, text = weighting_label(row["w_gf"], row["w_rc"]), row["weighting"]
-        files = sorted(traces_dir.glob(f"best_{tag}_seed*.csv")) if traces_dir.is_dir() else []
+        weights, text = (row["w_gf"], row["w_rc"]), row["weighting"]
+        tag = best_tag(weights)
+        files = sorted(traces_dir.glob(f"{tag}_seed*.csv")) if traces_dir.is_dir() else []
         if not files:
-            notes.append(f"no trace of the best {text} design in traces/ (best_{tag}_seed<N>.csv; the "
-                         "study writes them when it finishes): its run figures are skipped")
+            notes.append(f"no trace of the best {text} design in traces/ ({tag}_seed<N>.csv; the "
+                         "study writes them when it finishes): its ride figures are skipped")
             continue
-        params = {**constants, **design.to_fmu_parameters([row[col] for col in TABLE2_PARAMETER_COLUMNS])}
-        for path in files:
-            figure = _best_design_figures(path, row, tag, params, constants, out, notes)
-            if figure is not None:
-                figures.append(figure)
+        x = [row[col] for col in TABLE2_PARAMETER_COLUMNS]
+        params = {**constants, **design.to_fmu_parameters(x)}
+        traces = {path: _read_trace(path, row, params, constants, notes) for path in files}
+        for path, trace in traces.items():
+            if trace is not None:
+                figures.append(_best_design_figures(path, trace, row, tag, params, out))
+        drawn = [t for t in traces.values() if t is not None and len(t) > 1]
+        if drawn:
+            _telemetry_sheet(study, drawn, x, weights, files, tag)
     return figures
 
 
-def _best_design_figures(path: Path, row: pd.Series, tag: str, params: dict, constants: dict,
-                         out: Path, notes: list[str]) -> tuple[str, list[Path]] | None:
-    from .. import plots
-    text, seed = row["weighting"], path.stem.rsplit("_seed", 1)[-1]
+def _read_trace(path: Path, row: pd.Series, params: dict, constants: dict, notes: list[str]) -> pd.DataFrame | None:
+    """A best's trace, checked to be of that design (its implied spring rate); None if unreadable."""
     try:
         trace = pd.read_csv(path)
-        if "x1" in trace and "k1_mod" in trace:
-            k1 = _implied_k1(trace, constants.get("ramp_rate", 10.0))
-            if not math.isclose(k1, params["k1"], rel_tol=1e-3):
-                notes.append(f"{path.name}: the trace's spring rate ({k1 / 1000:.4g} kN/m) is not "
-                             f"the best {text} design's ({params['k1'] / 1000:.4g} kN/m); the "
-                             "trace is of another design (written before the current best?)")
-        title = f"Best {text} ({display_name(row['optimizer'])}, {row['run_id']}), seed {seed}"
-        return f"{text}, seed {seed}", plots.plot_run(trace, params, out, f"best_{tag}_seed{seed}", title)
-    except (KeyError, ValueError, OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
+    except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
         notes.append(f"{path.name}: no figures ({error})")
         return None
+    if "x1" in trace and "k1_mod" in trace:
+        k1 = implied_k1(trace, constants["ramp_rate"])
+        if not math.isclose(k1, params["k1"], rel_tol=1e-3):
+            notes.append(f"{path.name}: the trace's spring rate ({k1 / 1000:.4g} kN/m) is not "
+                         f"the best {row['weighting']} design's ({params['k1'] / 1000:.4g} kN/m); the "
+                         "trace is of another design (written before the current best?)")
+    return trace
+
+
+def _best_design_figures(path: Path, trace: pd.DataFrame, row: pd.Series, tag: str, params: dict,
+                         out: Path) -> tuple[str, list[Path]]:
+    text, seed = row["weighting"], path.stem.rsplit("_seed", 1)[-1]
+    title = f"Best {text} ({display_name(row['optimizer'])}, {row['run_id']}), seed {seed}"
+    return f"{text}, seed {seed}", run_figures.plot_run(trace, params, out, f"{tag}_seed{seed}", title)
+
+
+def _telemetry_sheet(study: StudyResults, traces: list[pd.DataFrame], x, weights, files, tag: str) -> list[Path]:
+    """The telemetry sheet of a best over its traces, with the sag the study recorded beside them."""
+    static = read_best_static(study.directory / "traces", weights)
+    seeds = ", ".join(path.stem.rsplit("_seed", 1)[-1] for path in files)
+    sheet = telemetry.analyse(traces, x, study.problem.settings.model, f"{study.name} {tag}, seed {seeds}",
+                              sag_percent=limits.sag_percent(static) if static else None)
+    return write_sheet(sheet, study.directory / "telemetry" / tag)
 
 
 def pareto_figure(study: StudyResults, front: pd.DataFrame, t2: pd.DataFrame, path: Path) -> Path:
     """pareto.png: every evaluated point, the plausible front and each weighting's best."""
-    from .. import plots
     from .pareto import distinct_points
     bests = t2[np.isfinite(t2["score"].astype(float))].assign(
         label=lambda t: t["weighting"] + " " + t["optimizer"].map(display_name))
-    return plots.plot_pareto(distinct_points(study.evaluations), front, bests, path,
+    return plot_pareto(distinct_points(study.evaluations), front, bests, path,
                              f"{study.name}: ground following against ride comfort")
 
 
@@ -144,10 +150,9 @@ def profile_styles(profiles: pd.DataFrame) -> dict[str, dict]:
     final-score figures (the palette of orchestrator.plots in the optimizers' order), and,
     when labels add something to the optimizer's name ("CMA (tuned)"), one line style per
     such addition."""
-    from ..plots import _optimizer_colours
     from .study_results import ordered_optimizers
     pairs = list(dict.fromkeys(zip(profiles["label"], profiles["optimizer"].astype(str))))
-    colours = _optimizer_colours(ordered_optimizers(o for _, o in pairs))
+    colours = style.optimizer_colours(ordered_optimizers(o for _, o in pairs))
     suffixes = list(dict.fromkeys(label.removeprefix(display_name(o)) for label, o in pairs))
     dashes = ["-", "--", ":", "-."]
     return {label: {"color": colours[o], "ls": dashes[suffixes.index(label.removeprefix(display_name(o)))
@@ -160,14 +165,13 @@ def data_profiles_figure(profiles: pd.DataFrame, path: Path, title: str,
     """The data profiles as a grid of panels: rows = tau (loosest first), columns =
     weightings; one step line per label, the fraction of its runs solved against objective
     calls, with the calls in simplex gradients (calls / (n + 1)) on the top axis."""
-    from .. import plots
     from .profiles import N_PARAMETERS
     styles = styles or profile_styles(profiles)
     taus = sorted(dict.fromkeys(profiles["tau"]), reverse=True)
     weightings = list(dict.fromkeys(zip(profiles["w_gf"], profiles["w_rc"])))
     rows, columns = max(1, len(taus)), max(1, len(weightings))
     width = max(5.0, 4.2 * columns)
-    fig = plots._figure(width, 1.2 + 3.0 * rows)
+    fig = style.figure(width, 1.2 + 3.0 * rows)
     axes = np.atleast_2d(fig.subplots(rows, columns, squeeze=False, sharex=True, sharey=True))
     last = int(profiles["calls"].max()) if len(profiles) else 1
     per_gradient = N_PARAMETERS + 1
@@ -196,7 +200,6 @@ def data_profiles_figure(profiles: pd.DataFrame, path: Path, title: str,
                 ax.set_ylabel("Fraction of runs solved")
     if not len(profiles):
         axes[0, 0].text(0.5, 0.5, "no data profile", transform=axes[0, 0].transAxes, ha="center")
-    from matplotlib.lines import Line2D
     handles = [Line2D([], [], lw=1.5, label=label, **style) for label, style in styles.items()]
     if handles:
         longest = max(len(h.get_label()) for h in handles)
@@ -204,7 +207,7 @@ def data_profiles_figure(profiles: pd.DataFrame, path: Path, title: str,
         fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), fits, 7),
                    fontsize="small")
     fig.suptitle(title)
-    return plots._save(fig, path)
+    return style.save(fig, path)
 
 
 def data_profiles_figure_of_study(study: StudyResults, profiles: pd.DataFrame, out: Path) -> Path:
@@ -212,3 +215,214 @@ def data_profiles_figure_of_study(study: StudyResults, profiles: pd.DataFrame, o
     return data_profiles_figure(
         profiles, out / "data_profiles.png",
         f"{study.name}: data profiles, fraction of trials within tau of the best score found")
+
+
+# --------------------------------------------------------------------------- drawing
+
+def _spans_decades(values: np.ndarray, decades: float) -> bool:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0 or (finite <= 0).any():
+        return False
+    return math.log10(finite.max() / finite.min()) > decades
+
+
+def plot_convergence(histories: Mapping[str, tuple[Sequence[int], Sequence[float]]],
+                     path: str | Path, title: str | None = None) -> Path:
+    """Best-so-far score against objective calls, one step line per optimizer.
+
+    ``histories`` maps an optimizer name to ``(calls, best_so_far)``. Infinite scores (no
+    stable design found yet) are not drawn; a dot marks each optimizer's first finite
+    score and the legend gives its final one. The score axis is logarithmic when the
+    finite scores are all positive and span more than a decade.
+    """
+    names = list(histories)
+    colours = style.optimizer_colours(names)
+    fig = style.figure(8.0, 4.5)
+    ax = fig.subplots()
+
+    every = []
+    handles = []
+    for name in names:
+        calls, best = histories[name]
+        calls = np.asarray(calls, dtype=float)
+        best = np.asarray(best, dtype=float)
+        if calls.shape != best.shape:
+            raise ValueError(f"{name}: calls and best_so_far differ in length "
+                             f"({calls.size} vs {best.size})")
+        shown = np.where(np.isfinite(best), best, np.nan)
+        finite = np.isfinite(shown)
+        every.append(best[np.isfinite(best)])
+        if finite.any():
+            line, = ax.plot(calls, shown, drawstyle="steps-post", color=colours[name], lw=1.5)
+            first = np.flatnonzero(finite)[0]
+            ax.plot(calls[first], shown[first], "o", ms=3.5, color=colours[name])
+            last = np.flatnonzero(finite)[-1]
+            label = f"{name} (best {shown[last]:.4g})"
+            handles.append(Line2D([], [], color=line.get_color(), lw=1.5, label=label))
+        else:
+            handles.append(Line2D([], [], color=colours[name], lw=1.5, ls=":",
+                                  label=f"{name} (no stable design)"))
+
+    values = np.concatenate(every) if every else np.array([])
+    if _spans_decades(values, 1.0):
+        ax.set_yscale("log")
+    ax.set_xlabel("Objective calls")
+    ax.set_ylabel("Best score so far [-]")
+    ax.grid(True, which="major", alpha=0.35)
+    ax.grid(True, which="minor", alpha=0.12)
+    if handles:
+        ax.legend(handles=handles, loc="upper right", fontsize="small")
+    if not values.size:
+        ax.text(0.5, 0.5, "no finite score", transform=ax.transAxes, ha="center", va="center",
+                color="0.4")
+    style.title(fig, title, "Convergence: best score against objective calls")
+    return style.save(fig, path)
+
+
+def plot_final_scores(table: pd.DataFrame, path: str | Path, title: str | None = None) -> Path:
+    """Final best score per optimizer, one panel per weighting (their scales differ).
+
+    ``table`` is indexed by optimizer with one column per weighting label. An infinite
+    score is drawn as a hatched full-height bar labelled "unstable", a missing one (NaN)
+    is labelled "n/a", and the best optimizer of each weighting is outlined. A panel's
+    score axis is logarithmic when its finite scores span more than two decades.
+    """
+    names = [str(n) for n in table.index]
+    weightings = list(table.columns)
+    colours = style.optimizer_colours(names)
+    panels = max(1, len(weightings))
+    fig = style.figure(max(4.5, 3.6 * panels), 4.6)
+    axes = np.atleast_1d(fig.subplots(1, panels, squeeze=False)[0])
+    x = np.arange(len(names))
+
+    for ax, weighting in zip(axes, weightings):
+        scores = pd.to_numeric(table[weighting], errors="coerce").to_numpy(dtype=float)
+        finite = np.isfinite(scores)
+        log = _spans_decades(scores, 2.0)
+        if finite.any():
+            top_value = float(scores[finite].max())
+            low_value = float(scores[finite].min())
+        else:
+            top_value, low_value = 1.0, 1.0
+        if log:
+            ax.set_yscale("log")
+            bottom, top = low_value / 4.0, top_value * 6.0
+        else:
+            bottom = min(0.0, low_value * 1.15)
+            top = top_value * 1.22 if top_value > 0 else 1.0
+            if top <= bottom:
+                top = bottom + 1.0
+        ax.set_ylim(bottom, top)
+
+        best = int(np.nanargmin(np.where(finite, scores, np.nan))) if finite.any() else -1
+        for i, (name, score) in enumerate(zip(names, scores)):
+            if np.isfinite(score):
+                base = bottom if log else 0.0
+                ax.bar(i, score - base, bottom=base, color=colours[name], width=0.7,
+                       edgecolor="black" if i == best else "none", lw=1.6 if i == best else 0)
+                ax.annotate(f"{score:.4g}", xy=(i, score), xytext=(0, 2), textcoords="offset points",
+                            ha="center", va="bottom", fontsize="x-small",
+                            fontweight="bold" if i == best else "normal")
+            elif np.isnan(score):
+                ax.text(i, 0.03, "n/a", transform=ax.get_xaxis_transform(), ha="center",
+                        va="bottom", fontsize="x-small", color="0.4")
+            else:
+                ax.add_patch(Rectangle((i - 0.35, 0.0), 0.7, 1.0, transform=ax.get_xaxis_transform(),
+                                       facecolor="none", edgecolor=colours[name], hatch="///",
+                                       lw=1.0))
+                ax.text(i, 0.5, "unstable", transform=ax.get_xaxis_transform(), rotation=90,
+                        ha="center", va="center", fontsize="small", color="0.2",
+                        bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1.5))
+        ax.set_xticks(x, names, rotation=45, ha="right")
+        ax.set_xlim(-0.6, len(names) - 0.4)
+        ax.set_title(f"weights [GF, RC] = {weighting}", fontsize="medium")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.set_axisbelow(True)
+    if weightings:
+        axes[0].set_ylabel("Final best score [-]")
+    else:
+        axes[0].text(0.5, 0.5, "no results", transform=axes[0].transAxes, ha="center")
+    style.title(fig, title, "Final best score per optimizer")
+    return style.save(fig, path)
+
+
+def plot_pareto(points: pd.DataFrame, front: pd.DataFrame, bests: pd.DataFrame, path: str | Path,
+                title: str | None = None) -> Path:
+    """The trade-off between ground following and ride comfort: (a) every evaluated point,
+    (b) the same zoomed on the front and the bests.
+
+    ``points`` are every evaluated design (columns ``ground_following, ride_comfort,
+    plausible, penalty``): plausible ones light blue (hollow when a constraint penalizes
+    them), implausible ones grey. ``front`` (the same columns) is the non-dominated plausible
+    set, joined in order of ground following; its penalized points are hollow. ``bests``
+    (``ground_following, ride_comfort, plausible, label``) are each weighting's best, marked
+    with a star, hollow when implausible; bests at the same point share one label. An axis
+    of panel (a) is logarithmic when its values span more than a decade."""
+    fig = style.figure(12.0, 5.0)
+    overview, zoom = fig.subplots(1, 2)
+    for ax in (overview, zoom):
+        _draw_points(ax, points)
+        if len(front):
+            _draw_front(ax, front)
+        _draw_bests(ax, bests)
+        ax.set_xlabel("Ground following GF [-] (mean normalized tire gap; lower is better)")
+        ax.grid(True, which="major", alpha=0.35)
+    gf, rc = points["ground_following"].to_numpy(float), points["ride_comfort"].to_numpy(float)
+    for values, set_scale in ((gf, overview.set_xscale), (rc, overview.set_yscale)):
+        if _spans_decades(values, 1.0):
+            set_scale("log")
+    _zoom_on(zoom, pd.concat([front[["ground_following", "ride_comfort"]],
+                              bests[["ground_following", "ride_comfort"]]]))
+    overview.set_ylabel("Ride comfort RC [m/s^2] (RMS frame acceleration; lower is better)")
+    overview.set_title("(a) every evaluated point", fontsize="medium")
+    zoom.set_title("(b) the front and the bests", fontsize="medium")
+    overview.legend(loc="upper left", fontsize="small")
+    style.title(fig, title, "Trade-off between ground following and ride comfort")
+    return style.save(fig, path)
+
+
+def _draw_points(ax, points: pd.DataFrame) -> None:
+    plausible = points["plausible"].astype(bool).to_numpy()
+    penalized = points["penalty"].to_numpy(float) > 0
+    gf, rc = points["ground_following"].to_numpy(float), points["ride_comfort"].to_numpy(float)
+    groups = ((~plausible, dict(color=style.AIR), "implausible point"),
+              (plausible & ~penalized, dict(color=style.X1_LIGHT), "plausible point"),
+              (plausible & penalized, dict(facecolors="none", edgecolors=style.X1_LIGHT, linewidths=0.6),
+               "plausible point that violates a constraint (penalty > 0)"))
+    for (mask, look, label), zorder in zip(groups, (1, 2, 2)):
+        if mask.any():
+            ax.scatter(gf[mask], rc[mask], s=6, label=label, zorder=zorder, **look)
+
+
+def _draw_bests(ax, bests: pd.DataFrame) -> None:
+    groups = bests.groupby(["ground_following", "ride_comfort", "plausible"], sort=False)
+    for i, ((x, y, ok), group) in enumerate(groups):
+        ax.plot(x, y, "*", ms=13, zorder=4, markerfacecolor=style.FRAME if ok else "white",
+                markeredgecolor=style.FRAME if ok else "0.35")
+        # Alternate above and below: neighbouring bests are often close.
+        ax.annotate(", ".join(group["label"]) + ("" if ok else " (implausible)"), (x, y),
+                    xytext=(6, 6 if i % 2 == 0 else -14), textcoords="offset points", fontsize="small")
+
+
+def _zoom_on(ax, shown: pd.DataFrame) -> None:
+    """Limits around the shown points, a fifth of their span (or 5 %) beyond each side, not
+    below 0 (neither objective can be negative)."""
+    for column, set_limits in (("ground_following", ax.set_xlim), ("ride_comfort", ax.set_ylim)):
+        values = shown[column].to_numpy(float)
+        values = values[np.isfinite(values)]
+        if values.size:
+            low, high = values.min(), values.max()
+            margin = max(0.2 * (high - low), 0.05 * abs(high) or 1e-9)
+            set_limits(max(low - margin, 0.0), high + margin)
+
+
+def _draw_front(ax, front: pd.DataFrame) -> None:
+    penalized = front["penalty"].to_numpy(float) > 0
+    ax.plot(front["ground_following"], front["ride_comfort"], "-", lw=1.2, color=style.X2, zorder=3,
+            label=f"trade-off front ({len(front)} points)")
+    ax.plot(front["ground_following"][~penalized], front["ride_comfort"][~penalized], "o", ms=3.5,
+            color=style.X2, zorder=3)
+    if penalized.any():
+        ax.plot(front["ground_following"][penalized], front["ride_comfort"][penalized], "o", ms=4,
+                markerfacecolor="white", markeredgecolor=style.X2, zorder=3,
+                label="front point that violates a constraint (penalty > 0)")

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design
-from ..results import RIDE_FACT_COLUMNS
+from ..study.results import RIDE_FACT_COLUMNS
 
 OBJECTIVES = ("ground_following", "ride_comfort")
 PARETO_COLUMNS = (*design.NAMES, *OBJECTIVES, "plausible", "penalty", *RIDE_FACT_COLUMNS)

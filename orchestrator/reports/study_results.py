@@ -4,7 +4,6 @@ disagreeing with evaluations.csv, a missing config)."""
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -12,9 +11,11 @@ import numpy as np
 import pandas as pd
 
 from .. import design, limits
-from ..config import PAPER_ORDER, ConfigError, section_limits
-from ..evaluation import EvaluationSettings
-from ..results import EVALUATION_COLUMNS, RIDE_FACT_COLUMNS
+from ..problem import TuningProblem
+from ..study import config as study_config
+from ..study.folder import StudyFolder
+from ..study.planning import PAPER_ORDER
+from ..study.results import EVALUATION_COLUMNS, RIDE_FACT_COLUMNS
 
 OPTIMIZER_ORDER = PAPER_ORDER
 
@@ -43,7 +44,12 @@ class StudyResults:
     budget: int | None                 # calls per run, from the config (None if not given)
     bests: pd.DataFrame                # one row per run, from evaluations.csv (see run_bests)
     notes: list[str] = field(default_factory=list)
-    constraint_limits: limits.Limits = limits.Limits()   # the config's [constraints] limits
+    problem: TuningProblem = TuningProblem()     # as config.toml poses it (the defaults without one)
+
+    @property
+    def constraint_limits(self) -> limits.Limits:
+        """The config's [constraints] limits."""
+        return self.problem.settings.constraint_limits
 
     @property
     def judged(self) -> bool:
@@ -146,7 +152,7 @@ def config_value(config: dict, key: str, sections=("study", "optimizers", "optim
 
 def _read_csv(path: Path) -> pd.DataFrame:
     try:
-        return pd.read_csv(path, on_bad_lines="skip", keep_default_na=True,
+        return pd.read_csv(path, on_bad_lines="skip", keep_default_na=True, float_precision="round_trip",
                            dtype={"failed_seeds": str, "reason": str, "implausible_reasons": str})
     except pd.errors.EmptyDataError:
         return pd.DataFrame()
@@ -209,26 +215,6 @@ def _read_runs(path: Path) -> pd.DataFrame | None:
     return runs
 
 
-def _read_config(path: Path, notes: list[str]) -> dict:
-    if not path.is_file():
-        notes.append("no config.toml: the study name is the directory's and model constants are "
-                     "the defaults")
-        return {}
-    try:
-        return tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        notes.append(f"config.toml could not be read ({error}); defaults are used")
-        return {}
-
-
-def _budget(config: dict) -> int | None:
-    budget = config_value(config, "budget")
-    try:
-        return int(budget) if budget is not None else None
-    except (TypeError, ValueError):
-        return None
-
-
 def _check_runs(runs: pd.DataFrame, bests: pd.DataFrame, notes: list[str]) -> None:
     """Cross-check runs.csv against what evaluations.csv holds."""
     if "run_id" not in runs.columns:
@@ -275,14 +261,14 @@ def load_study(study_dir) -> StudyResults:
     directory = Path(study_dir)
     _check_directory(directory)
     notes: list[str] = []
-    config = _read_config(directory / "config.toml", notes)
-    name = str(config_value(config, "name", ("study",)) or directory.resolve().name)
+    config = StudyFolder(directory).config_or_none(notes)
+    name = config["study"]["name"] if config else directory.resolve().name
+    budget = config["study"]["budget"] if config else None
+    problem = study_config.problem_of(config or study_config.load(None))
     evaluations = _read_evaluations(directory / "evaluations.csv", notes)
     runs = _read_runs(directory / "runs.csv")
-    budget = _budget(config)
     bests = run_bests(evaluations, runs, budget)
-    constraint_limits = _constraint_limits(config, notes)
-    bests["active_limits"] = [_active_limits(row, constraint_limits, config) for _, row in bests.iterrows()]
+    bests["active_limits"] = [_active_limits(row, problem) for _, row in bests.iterrows()]
     if "plausible" not in evaluations.columns and len(evaluations):
         notes.append("evaluations.csv has no plausibility columns (a study made before they existed): "
                      "no design is judged; run the study again to judge them")
@@ -292,21 +278,12 @@ def load_study(study_dir) -> StudyResults:
         notes.append("no runs.csv yet (the study writes it when every run is done): a run is "
                      "counted complete once it has used its budget"
                      + ("" if budget else ", which config.toml does not give"))
-    return StudyResults(directory, name, config, evaluations, runs, budget, bests, notes, constraint_limits)
+    return StudyResults(directory, name, config or {}, evaluations, runs, budget, bests, notes, problem)
 
 
-def _constraint_limits(config: dict, notes: list[str]) -> limits.Limits:
-    try:
-        return section_limits(config, "constraints")
-    except ConfigError as error:
-        notes.append(f"config.toml's [constraints] cannot be read ({error}): no active limits are shown")
-        return limits.Limits()
-
-
-def _active_limits(best: pd.Series, constraint_limits: limits.Limits, config: dict) -> str:
+def _active_limits(best: pd.Series, problem: TuningProblem) -> str:
     """The [constraints] limits a run's best sits on (within 1 %) or beyond."""
-    if not constraint_limits.any or not math.isfinite(best["best_score"]):
+    if not problem.constrained or not math.isfinite(best["best_score"]):
         return ""
-    duration = config_value(config, "duration", ("evaluation",)) or EvaluationSettings.duration
-    facts = limits.RideFacts(**{name: best[name] for name in RIDE_FACT_COLUMNS}, duration=float(duration))
-    return limits.active_limits(limits.checks(constraint_limits, [best[n] for n in design.NAMES], facts))
+    facts = limits.RideFacts(**{name: best[name] for name in RIDE_FACT_COLUMNS}, duration=problem.settings.duration)
+    return problem.judge([best[n] for n in design.NAMES], facts)[2]

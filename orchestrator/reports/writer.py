@@ -33,8 +33,8 @@ import numpy as np
 import pandas as pd
 
 from .. import design
-from ..evaluation import format_seed_list, format_speeds
-from ..results import naming
+from ..problem import format_seed_list, format_speeds
+from ..files import naming
 from .figures import (convergence_figures, data_profiles_figure_of_study, final_scores_figure, pareto_figure,
                       trace_figures)
 from .formatting import bullets, display_name, markdown_table, score_text, weighting_text

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import naming
+from ..files import naming
 from . import iso8608, measured, paper
 from .iso8608 import CLASSES as ISO_CLASSES
 from .measured import read_profile

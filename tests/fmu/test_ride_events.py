@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from fmpy.fmi2 import fmi2FMUstate
 
-from orchestrator.fmu import QuarterBikeFmu
+from orchestrator.sim.fmu import QuarterBikeFmu
 
 from .fmi_helpers import ERROR, OK, StateLayout, call
 
@@ -263,7 +263,7 @@ def counting_calls(monkeypatch, slave, names):
 def test_run_outcome_reads_the_events_with_one_call_per_type(driver, instance, terrain_csv, monkeypatch):
     table = str(terrain_csv[0])
     counts = counting_calls(monkeypatch, driver.slave, ("fmi2GetReal", "fmi2GetInteger"))
-    outcome = driver.run({"k2": 100.0}, {}, table, 3.0, 1e-6)
+    outcome = driver.ride({"k2": 100.0}, {}, table, 3.0, 1e-6)
     assert counts == {"fmi2GetReal": 1, "fmi2GetInteger": 1}
     inst = instance()
     assert inst.start(rtol=1e-6, terrain_file=table, **RIM_RIDING) == OK and inst.step(0.0, 3.0) == OK
@@ -272,11 +272,11 @@ def test_run_outcome_reads_the_events_with_one_call_per_type(driver, instance, t
 
 
 def test_a_failed_run_reports_the_events_up_to_its_failure(driver, terrain_csv, tmp_path):
-    outcome = driver.run({}, {"max_steps": 100}, str(terrain_csv[0]), 3.0, 1e-6)
+    outcome = driver.ride({}, {"max_steps": 100}, str(terrain_csv[0]), 3.0, 1e-6)
     assert outcome.failed and 0.0 < outcome.time_reached < 3.0
     assert 0.0 <= outcome.airborne_time <= outcome.time_reached
     assert math.isfinite(outcome.min_x1) and math.isfinite(outcome.min_x2)
-    missing = driver.run({}, {}, str(tmp_path / "missing.csv"), 3.0, 1e-6)
+    missing = driver.ride({}, {}, str(tmp_path / "missing.csv"), 3.0, 1e-6)
     assert missing.failed and missing.steps == 0
     assert all(math.isnan(getattr(missing, name)) for name in EVENTS if name.endswith(("time", "x1", "x2")))
     assert (missing.rim_strikes, missing.bottom_outs, missing.top_outs) == (0, 0, 0)

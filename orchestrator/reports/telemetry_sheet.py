@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import plots
-from .telemetry import ZONES, Histogram, Telemetry
+from ..analysis.telemetry import ZONES, Histogram, Telemetry, write_tables
+from . import run_figures, style
 
 __all__ = ["MODEL_CAVEAT", "plot_telemetry", "plot_telemetry_overlay", "telemetry_figure",
-           "telemetry_overlay_figure"]
+           "telemetry_overlay_figure", "write_sheet"]
 
 MODEL_CAVEAT = "simulated: quarter-bike model, wheel travel, no leverage ratio"
 
@@ -33,10 +33,10 @@ _SIMULATED = "#2171b5"
 _MEASURED = "#e6550d"
 _BEYOND_STROKE = "#d62728"
 _ZONE_COLOURS = {           # the damping regime colours of Fig. 4
-    "HSC": plots._REGIME_COLOURS["CH"],
-    "LSC": plots._REGIME_COLOURS["CL"],
-    "LSR": plots._REGIME_COLOURS["RL"],
-    "HSR": plots._REGIME_COLOURS["RH"],
+    "HSC": style.REGIME_COLOURS["CH"],
+    "LSC": style.REGIME_COLOURS["CL"],
+    "LSR": style.REGIME_COLOURS["RL"],
+    "HSR": style.REGIME_COLOURS["RH"],
 }
 _ZONE_NAMES = {"HSC": "high-speed compression", "LSC": "low-speed compression",
                "LSR": "low-speed rebound", "HSR": "high-speed rebound"}
@@ -207,7 +207,7 @@ def _zone_shares(telemetry: Telemetry) -> dict[str, tuple[float, float]]:
 def _velocity_limits(histograms: Sequence[Histogram], crossovers) -> tuple[float, float]:
     """The occupied range, widened to crossovers near it (far ones stay off scale)."""
     low, high = _occupied_range(histograms)
-    low, high, _ = plots._rate_range(np.array([low, high]), crossovers)
+    low, high, _ = run_figures.rate_range(np.array([low, high]), crossovers)
     return low, high
 
 
@@ -398,7 +398,7 @@ def telemetry_figure(telemetry: Telemetry, measured: Telemetry | None = None,
     for given in (telemetry, measured):
         if given is not None:
             _validate(given)
-    fig = plots._figure(13.0, 9.0)
+    fig = style.figure(13.0, 9.0)
     grid = fig.add_gridspec(2, 5, height_ratios=[1.15, 1.0])
     ax_travel = fig.add_subplot(grid[0, :2])
     ax_velocity = fig.add_subplot(grid[0, 2:])
@@ -408,7 +408,7 @@ def telemetry_figure(telemetry: Telemetry, measured: Telemetry | None = None,
     _velocity_panel(ax_velocity, telemetry, measured)
     _airtime_panel(ax_air, telemetry, measured)
     _spectrum_panel(ax_spectrum, telemetry, measured)
-    plots._title(fig, title, f"Telemetry: {telemetry.label}")
+    style.title(fig, title, f"Telemetry: {telemetry.label}")
     if measured is not None:
         # A figure-level label, so the layout makes room for it.
         fig.supxlabel(f"{MODEL_CAVEAT}  |  {measured.label}: as recorded. "
@@ -419,7 +419,7 @@ def telemetry_figure(telemetry: Telemetry, measured: Telemetry | None = None,
 def plot_telemetry(telemetry: Telemetry, path: str | Path, measured: Telemetry | None = None,
                    title: str | None = None) -> Path:
     """Write the telemetry sheet of one design (optionally over a measured ride) as a PNG."""
-    return plots._save(telemetry_figure(telemetry, measured, title), path)
+    return style.save(telemetry_figure(telemetry, measured, title), path)
 
 
 # --------------------------------------------------------------------------- several designs
@@ -502,8 +502,8 @@ def telemetry_overlay_figure(telemetries: Mapping[str, Telemetry], title: str | 
         raise ValueError("no telemetry to overlay: give at least one design's Telemetry")
     for given in telemetries.values():
         _validate(given)
-    colours = plots._optimizer_colours(list(telemetries))
-    fig = plots._figure(13.0, 8.5)
+    colours = style.optimizer_colours(list(telemetries))
+    fig = style.figure(13.0, 8.5)
     grid = fig.add_gridspec(2, 2, height_ratios=[1.0, 0.9])
     ax_travel, ax_velocity = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
     ax_zones = fig.add_subplot(grid[1, :])
@@ -513,11 +513,22 @@ def telemetry_overlay_figure(telemetries: Mapping[str, Telemetry], title: str | 
     handles, labels = ax_zones.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3),
                fontsize="small")
-    plots._title(fig, title, "Telemetry of the tunings compared")
+    style.title(fig, title, "Telemetry of the tunings compared")
     return fig
 
 
 def plot_telemetry_overlay(telemetries: Mapping[str, Telemetry], path: str | Path,
                            title: str | None = None) -> Path:
     """Write the overlay of several designs' telemetry as a PNG."""
-    return plots._save(telemetry_overlay_figure(telemetries, title), path)
+    return style.save(telemetry_overlay_figure(telemetries, title), path)
+
+
+def write_sheet(telemetry: Telemetry, directory: str | Path, measured: Telemetry | None = None) -> list[Path]:
+    """telemetry.csv, telemetry_summary.csv and the telemetry.png sheet (with the measured
+    record drawn over the simulated one when given, whose own tables are then
+    telemetry_measured.csv and telemetry_measured_summary.csv)."""
+    written = write_tables(telemetry, directory)
+    if measured is not None:
+        written += write_tables(measured, directory, "telemetry_measured")
+    written.append(plot_telemetry(telemetry, Path(directory) / "telemetry.png", measured=measured))
+    return written

@@ -14,10 +14,12 @@ import csv
 import io
 import math
 import os
-from contextlib import contextmanager, suppress
+from contextlib import suppress
 from pathlib import Path
 
-from . import design
+from .. import design, limits
+from ..files import naming
+from ..sim.outcomes import PointResult
 
 # What a point did and whether a rider could fit it (docs/constraints.md).
 RIDE_FACT_COLUMNS = ("rim_strikes", "rim_time", "bottom_outs", "airborne_time", "sag_percent",
@@ -48,6 +50,34 @@ def evaluation_columns(speeds=()) -> tuple[str, ...]:
     return (*EVALUATION_COLUMNS, *speed_columns(speeds))
 
 
+def point_columns(point: PointResult, speeds) -> dict:
+    """The evaluations.csv columns that belong to a scored point (not to the call that asked it)."""
+    return {"ground_following": point.ground_following, "ride_comfort": point.ride_comfort,
+            "penalty": point.penalty, "failed": point.failed,
+            "failed_seeds": " ".join(map(str, point.failed_seeds)), "reason": point.reason,
+            **{c: getattr(point.facts, c) for c in RIDE_FACT_COLUMNS},
+            "plausible": point.plausible, "implausible_reasons": point.implausible_reasons,
+            **per_speed_columns(point, speeds)}
+
+
+def per_speed_columns(point: PointResult, speeds) -> dict[str, float]:
+    """speed_columns(speeds) -> the point's means at each speed (inf if failed, like GF and RC)."""
+    means = [value for v in speeds for value in point.by_speed.get(v, (math.inf, math.inf))]
+    return dict(zip(speed_columns(speeds), means))
+
+
+def point_of_row(row: dict, speeds, duration: float) -> PointResult:
+    """The scored point a row of evaluations.csv records (without its rides): point_columns'
+    inverse, exact since floats are written with repr()."""
+    facts = limits.RideFacts(**{c: row[c] for c in RIDE_FACT_COLUMNS}, duration=duration)
+    by_speed = {v: (row[gf], row[rc]) for v, (gf, rc) in zip(speeds, zip(*[iter(speed_columns(speeds))] * 2))}
+    return PointResult(design.as_vector([row[n] for n in design.NAMES]), row["ground_following"],
+                       row["ride_comfort"], row["penalty"], row["failed"], row["reason"],
+                       wall_time=row["wall_time"], facts=facts, plausible=row["plausible"],
+                       implausible_reasons=row["implausible_reasons"], by_speed=by_speed,
+                       failed_seeds=tuple(int(v) for v in row["failed_seeds"].split()))
+
+
 _INTEGERS = {"trial", "seed", "call", "batch", "best_call", "calls", "distinct_points",
              "simulated_points", "failed_calls"}
 _BOOLEANS = {"failed", "cached", "plausible"}
@@ -72,18 +102,6 @@ def _parse(column: str, text: str):
     if column in _INTEGERS:
         return int(text)
     return float(text)
-
-
-@contextmanager
-def naming(path: str | Path):
-    """OS errors raised inside carry `path` when they name no file (a failed write to an
-    open file does not), so that the user is told which file or folder failed."""
-    try:
-        yield
-    except OSError as error:
-        if error.filename is None and error.errno is not None:
-            raise OSError(error.errno, error.strerror, str(path)) from error
-        raise
 
 
 def _csv_line(fields) -> bytes:
@@ -197,3 +215,31 @@ def canonical_evaluations(rows: list[dict], run_order: list[str]) -> list[dict]:
         row["wall_time"] = 0.0 if row["cached"] else simulation_time[key]
         seen.add(key)
     return ordered
+
+
+# ---- The bests' traces: traces/best_w<w_gf>-<w_rc>_seed<N>.csv and their static equilibria --
+
+def best_tag(weights) -> str:
+    """'best_w0.5-0.5': the stem of a weighting's best-design files."""
+    return f"best_w{weights[0]:g}-{weights[1]:g}"
+
+
+def write_best_trace(traces_dir: Path, weights, seed: int, trace, static: dict | None) -> None:
+    """The trace of a weighting's best on one seed, and (beside it, one row) its static
+    equilibrium outputs, from which the reports read its sag."""
+    traces_dir.mkdir(exist_ok=True)
+    tag = best_tag(weights)
+    with naming(traces_dir):
+        trace.to_csv(traces_dir / f"{tag}_seed{seed}.csv", index=False)
+        if static is not None:
+            write_rows(traces_dir / f"{tag}_static.csv", tuple(static), [static])
+
+
+def read_best_static(traces_dir: Path, weights) -> dict[str, float] | None:
+    """The static equilibrium recorded beside a best's trace; None if there is none."""
+    path = Path(traces_dir) / f"{best_tag(weights)}_static.csv"
+    if not path.is_file():
+        return None
+    with open(path, newline="", encoding="utf-8") as f:
+        header, values = list(csv.reader(f))[:2]
+    return {name: float(value) for name, value in zip(header, values)}

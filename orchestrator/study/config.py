@@ -12,19 +12,15 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
-
-from . import design, limits, results, terrain
-from .evaluation import START_MODES, EvaluationSettings, ModelConstants, SolverSettings, parse_seed_list
-from .optimizers import (PRESETS, BudgetedSearch, SearchSpace, check_hyperparameters, default_hyperparameters,
-                         normalized_space, preset_hyperparameters, search_options)
-
-PAPER_ORDER = ("ccd", "gps", "nms", "asa", "cma", "pso", "firefly")
-PAPER_WEIGHTINGS = [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
+from .. import design, limits, terrain
+from ..optimizers import PRESETS, check_hyperparameters, default_hyperparameters, preset_hyperparameters
+from ..problem import (PAPER_WEIGHTINGS, START_MODES, EvaluationSettings, ModelConstants, SolverSettings,
+                       TuningProblem, parse_seed_list)
+from . import results
+from .planning import PAPER_ORDER, PRESET_KEY, RunSpec, runs_of, search_of, search_space  # noqa: F401 (re-exported)
 
 
 class ConfigError(ValueError):
@@ -103,7 +99,7 @@ def scheduler(key, value):
     """'' (the local pool), 'local:N' (a Dask LocalCluster) or a Dask scheduler address."""
     text(key, value)
     if value:
-        from .cluster import parse_scheduler
+        from ..sim.cluster import parse_scheduler
         try:
             parse_scheduler(value)
         except ValueError as error:
@@ -250,7 +246,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
         "workers": (0, count(0)),          # 0: one per core
         "scheduler": ("", scheduler),
         "fmu": ("", text),
-        "weightings": (PAPER_WEIGHTINGS, weightings),
+        "weightings": ([list(w) for w in PAPER_WEIGHTINGS], weightings),
         "optimizers": (list(PAPER_ORDER), optimizer_list),
         "start": (design.DEFAULT.tolist(), design_vector),
         "trace_seed": (1, count(0)),
@@ -279,8 +275,6 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
 }
 ZETA_KEYS = ("zeta_min", "zeta_max", "penalty_weight")
 
-PRESET_KEY = "hyperparameters"   # [optimizers] hyperparameters = "paper" | "tuned"
-
 
 def _numbers(key, value):
     """A number, or a list (of lists) of numbers: a vector or matrix hyper-parameter."""
@@ -300,24 +294,6 @@ def _check_hyperparameter(key, value, default):
     if isinstance(default, int) and not isinstance(value, list):
         return _number(key, value, integer=True)
     return _numbers(key, value)                  # a number, or one per coordinate (step, c, ...)
-
-
-def search_space(c: dict) -> SearchSpace | None:
-    """The normalized space of the ``tuned`` preset: the [constraints] bounds mapped to [0, 1],
-    the other coordinates measured in the paper's steps; None for ``paper``."""
-    if c["optimizers"][PRESET_KEY] == "paper":
-        return None
-    bounds = c["constraints"]["bounds"]
-    lower = [bounds.get(name, [math.nan])[0] for name in design.NAMES]
-    upper = [bounds.get(name, [math.nan, math.nan])[1] for name in design.NAMES]
-    return normalized_space(design.PAPER_STEP, lower, upper)
-
-
-def search_of(c: dict, spec: "RunSpec") -> BudgetedSearch:
-    """The search of one run of the study, as its config and preset describe it."""
-    return BudgetedSearch(spec.optimizer, np.array(c["study"]["start"]), budget=c["study"]["budget"],
-                          seed=spec.seed, **search_options(c["optimizers"][PRESET_KEY], search_space(c)),
-                          **spec.hyperparameters)
 
 
 def _optimizers_section(c: dict, given: dict) -> dict:
@@ -429,33 +405,19 @@ def settings_of(c: dict) -> EvaluationSettings:
         constraint_limits=_limits_of(c["constraints"]), plausibility=_limits_of(c["plausibility"]))
 
 
+def problem_of(c: dict) -> TuningProblem:
+    """The study's problem, as its resolved config poses it: built once, used by every command."""
+    s = c["study"]
+    return TuningProblem(settings=settings_of(c), weightings=tuple(tuple(w) for w in s["weightings"]),
+                         start=tuple(s["start"]), space=search_space(c), trace_seed=s["trace_seed"])
+
+
 def section_limits(c: dict, section: str) -> limits.Limits:
     """The ride limits of a config's [constraints] or [plausibility], defaults filled in (a
     study saved before limits existed has no constraint limits and the default rules)."""
     given = c.get(section) if isinstance(c.get(section), dict) else {}
     return _limits_of({key: check(f"{section}.{key}", given.get(key, default))
                        for key, (default, check) in SCHEMA[section].items()})
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One optimizer run of the study."""
-    optimizer: str
-    weights: tuple[float, float]
-    trial: int
-    seed: int
-    hyperparameters: dict
-
-    @property
-    def run_id(self) -> str:
-        return f"{self.optimizer}_w{self.weights[0]:g}-{self.weights[1]:g}_t{self.trial}"
-
-
-def runs_of(c: dict) -> list[RunSpec]:
-    """Every (optimizer, weighting, trial), in the study's canonical order."""
-    s = c["study"]
-    return [RunSpec(name, tuple(w), trial, s["seed"] + trial, c["optimizers"][name])
-            for name in s["optimizers"] for w in s["weightings"] for trial in range(s["trials"])]
 
 
 # ---- Saving ----------------------------------------------------------------------------

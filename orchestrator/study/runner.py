@@ -25,14 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import design
+from ..optimizers import BudgetedSearch
+from ..sim import tasks
+from ..sim.outcomes import PointResult, failed_point, unphysical_point
 from . import config as study_config
-from . import design, evaluation, results, telemetry
-from .config import RunSpec
-from .evaluation import PointResult
-from .optimizers import BudgetedSearch
+from . import results
+from .folder import StudyFolder
+from .planning import RunSpec, runs_of, search_of
 from .progress import StudyProgress
 
-TRACE_INTERVAL = 1e-3
+TRACE_INTERVAL = 1e-3     # s: the bests' traces, which the reports draw
 
 
 FINGERPRINT_FILE = "fingerprint.json"
@@ -75,39 +78,6 @@ def point_key(x) -> tuple[float, ...]:
 
 
 @dataclass
-class CachedPoint:
-    ground_following: float
-    ride_comfort: float
-    penalty: float
-    failed: bool
-    failed_seeds: str
-    reason: str
-    wall_time: float
-    plausibility: dict         # results.PLAUSIBILITY_COLUMNS -> value
-    per_speed: dict            # results.speed_columns(speeds) -> value
-
-    @classmethod
-    def of(cls, point: PointResult, speeds) -> "CachedPoint":
-        plausibility = {**{c: getattr(point.facts, c) for c in results.RIDE_FACT_COLUMNS},
-                        "plausible": point.plausible, "implausible_reasons": point.implausible_reasons}
-        return cls(point.ground_following, point.ride_comfort, point.penalty, point.failed,
-                   " ".join(map(str, point.failed_seeds)), point.reason, point.wall_time, plausibility,
-                   point.per_speed(speeds))
-
-    @classmethod
-    def of_row(cls, row: dict, speeds) -> "CachedPoint":
-        return cls(row["ground_following"], row["ride_comfort"], row["penalty"], row["failed"],
-                   row["failed_seeds"], row["reason"], row["wall_time"],
-                   {c: row[c] for c in results.PLAUSIBILITY_COLUMNS},
-                   {c: row[c] for c in results.speed_columns(speeds)})
-
-    def score(self, weights) -> float:
-        if self.failed:
-            return math.inf
-        return weights[0] * self.ground_following + weights[1] * self.ride_comfort + self.penalty
-
-
-@dataclass
 class Run:
     spec: RunSpec
     search: BudgetedSearch
@@ -122,11 +92,14 @@ class Study:
 
     def __init__(self, resolved_config: dict, directory: str | Path):
         self.config = resolved_config
-        self.directory = Path(directory)
-        self.settings = study_config.settings_of(resolved_config)
-        self.specs = study_config.runs_of(resolved_config)
+        self.folder = StudyFolder(directory)
+        self.directory = self.folder.directory
+        self.problem = study_config.problem_of(resolved_config)
+        self.settings = self.problem.settings
+        self.budget = resolved_config["study"]["budget"]
+        self.specs = runs_of(resolved_config)
         self.columns = results.evaluation_columns(self.settings.speeds)     # of evaluations.csv
-        self.cache: dict[tuple, CachedPoint] = {}
+        self.cache: dict[tuple, PointResult] = {}      # every point scored, by its exact design
         self._lock: StudyLock | None = None
         self._restored: dict[str, Run] | None = None     # the resumed runs, checked by open()
 
@@ -146,11 +119,11 @@ class Study:
 
     @property
     def evaluations_path(self) -> Path:
-        return self.directory / "evaluations.csv"
+        return self.folder.evaluations_path
 
     @property
     def terrain_dir(self) -> Path:
-        return self.directory / "terrain"
+        return self.folder.terrain_dir
 
     @property
     def fingerprint_path(self) -> Path:
@@ -164,8 +137,9 @@ class Study:
         lock = StudyLock(directory)
         if (directory / "evaluations.csv").exists():
             lock.release()
-            raise StudyExists(f"{directory} already holds a study: resume it with "
-                              f"`run --resume {directory}`, or choose another study name")
+            raise StudyExists(f"{directory} already holds a study: continue that one with "
+                              f"`run --resume {directory}`, or give this one another folder with "
+                              f"`--name NEW` (results go to {directory.parent}/NEW)")
         saved = study_config.load(study_config.save(resolved_config, directory / "config.toml"))
         study = cls(resolved_config, directory)
         study._record_fingerprint(saved)        # as a resume will read it back
@@ -175,13 +149,10 @@ class Study:
     @classmethod
     def open(cls, directory: str | Path) -> "Study":
         """The study in directory, checked for resuming and locked by this process until close()."""
-        directory = Path(directory)
-        if not (directory / "config.toml").is_file():
-            raise FileNotFoundError(f"{directory} is not a study folder: it has no config.toml "
-                                    f"(start a study with `python -m orchestrator run`)")
-        lock = StudyLock(directory)
+        folder = StudyFolder(directory).require()
+        lock = StudyLock(folder.directory)
         try:
-            study = cls(study_config.load(directory / "config.toml"), directory)
+            study = cls(folder.config, folder.directory)
             recorded = study._check_fingerprint()
             study._restored = study._restore()
             if not recorded:
@@ -194,12 +165,12 @@ class Study:
 
     # ---- running -------------------------------------------------------------------------
 
-    def run(self, executor: Executor, progress: bool | None = None) -> list[dict]:
-        """Run (or finish) every run; returns the runs.csv rows."""
+    def execute(self, executor: Executor, progress: bool | None = None) -> list[dict]:
+        """Carry out (or finish) every run; returns the runs.csv rows."""
         runs = self._restored if self._restored is not None else self._restore()
         self._restored = None
         self._rewrite(runs)
-        bar = StudyProgress(runs, self.config["study"]["budget"], enabled=progress)
+        bar = StudyProgress(runs, self.budget, enabled=progress)
         in_flight: dict[tuple, Future] = {}
         try:
             with results.CsvLog(self.evaluations_path, self.columns) as log:
@@ -228,12 +199,11 @@ class Study:
             key = point_key(x)
             if key in self.cache or key in in_flight:
                 continue
-            unphysical = design.unphysical_reason(x)
+            unphysical = unphysical_point(x)
             if unphysical:                                     # no simulation needed
-                unscored = evaluation.failed_point(x, f"unphysical: {unphysical}")
-                self.cache[key] = CachedPoint.of(unscored, self.settings.speeds)
+                self.cache[key] = unphysical
             else:
-                in_flight[key] = executor.submit(evaluation.evaluate_in_worker, np.array(key))
+                in_flight[key] = executor.submit(tasks.evaluate_in_worker, np.array(key))
                 run.submitted.add(key)
 
     def _answered(self, run: Run) -> bool:
@@ -241,15 +211,11 @@ class Study:
 
     def _collect(self, in_flight: dict, bar: StudyProgress) -> None:
         """Wait for at least one point and cache every finished one."""
-        from .workers import WorkerLost
         done, _ = wait(list(in_flight.values()), return_when=FIRST_COMPLETED)
         for key in [k for k, f in in_flight.items() if f in done]:
-            future = in_flight.pop(key)
-            try:
-                point = future.result()
-            except WorkerLost as lost:
-                point = evaluation.failed_point(np.array(key), str(lost))
-            self.cache[key] = CachedPoint.of(point, self.settings.speeds)
+            point = tasks.result_or(in_flight.pop(key), lambda lost, key=key: failed_point(np.array(key), str(lost)))
+            point.rides = []           # the cache keeps what the CSV keeps
+            self.cache[key] = point
             bar.simulated(point.wall_time)
 
     def _tell(self, run: Run, log: results.CsvLog) -> None:
@@ -270,18 +236,15 @@ class Study:
     def _row(self, spec: RunSpec, call: int, batch: int, x, score: float, cached: bool) -> dict:
         point = self.cache[point_key(x)]
         return {"run_id": spec.run_id, "optimizer": spec.optimizer, "w_gf": spec.weights[0],
-                "w_rc": spec.weights[1], "trial": spec.trial, "seed": spec.seed, "call": call,
-                "batch": batch, **dict(zip(design.NAMES, point_key(x))),
-                "ground_following": point.ground_following, "ride_comfort": point.ride_comfort,
-                "penalty": point.penalty, "score": score, "failed": point.failed,
-                "failed_seeds": point.failed_seeds, "reason": point.reason, **point.plausibility,
-                **point.per_speed, "cached": cached,
+                "w_rc": spec.weights[1], "trial": spec.trial, "seed": spec.random_seed, "call": call,
+                "batch": batch, **dict(zip(design.NAMES, point_key(x))), "score": score,
+                **results.point_columns(point, self.settings.speeds), "cached": cached,
                 "wall_time": 0.0 if cached else point.wall_time}
 
     # ---- resuming ------------------------------------------------------------------------
 
     def _new_search(self, spec: RunSpec) -> BudgetedSearch:
-        return study_config.search_of(self.config, spec)
+        return search_of(self.config, spec)
 
     def _restore(self) -> dict[str, Run]:
         """Fresh searches, fed the scores already saved; the cache refilled from the rows.
@@ -291,7 +254,8 @@ class Study:
         for row in saved:
             by_run.setdefault(row["run_id"], []).append(row)
             key = tuple(row[n] for n in design.NAMES)
-            self.cache.setdefault(key, CachedPoint.of_row(row, self.settings.speeds))
+            if key not in self.cache:
+                self.cache[key] = results.point_of_row(row, self.settings.speeds, self.settings.duration)
         unknown = set(by_run) - {s.run_id for s in self.specs}
         if unknown:
             self._refuse_rows(f"there are rows of run {sorted(unknown)[0]}, which config.toml does not define")
@@ -316,7 +280,7 @@ class Study:
 
     def _check_rows(self, spec: RunSpec, rows: list[dict]) -> None:
         """The saved calls of a run fit its spec and the budget, numbered 1, 2, ... once each."""
-        budget = self.config["study"]["budget"]
+        budget = self.budget
         calls = [r["call"] for r in rows]
         misplaced = next((i for i, call in enumerate(calls, 1) if call != i), None)
         if misplaced is not None:
@@ -326,7 +290,7 @@ class Study:
             self._refuse_rows(f"run {spec.run_id} has {len(rows)} calls, more than study.budget = "
                               f"{budget} of config.toml")
         expected = {"optimizer": spec.optimizer, "w_gf": spec.weights[0], "w_rc": spec.weights[1],
-                    "trial": spec.trial, "seed": spec.seed}
+                    "trial": spec.trial, "seed": spec.random_seed}
         for column, value in expected.items():
             wrong = next((r[column] for r in rows if r[column] != value), None)
             if wrong is not None:
@@ -389,7 +353,7 @@ class Study:
         best = int(np.argmin(scores)) if rows else 0
         best_row = rows[best] if rows else None
         return {"run_id": spec.run_id, "optimizer": spec.optimizer, "w_gf": spec.weights[0],
-                "w_rc": spec.weights[1], "trial": spec.trial, "seed": spec.seed,
+                "w_rc": spec.weights[1], "trial": spec.trial, "seed": spec.random_seed,
                 "best_score": float(scores[best]) if rows else math.inf,
                 "best_call": best_row["call"] if rows else 0,
                 **{n: (best_row[n] if rows else math.nan) for n in design.NAMES},
@@ -401,25 +365,15 @@ class Study:
                 "wall_time": sum(r["wall_time"] for r in rows)}
 
     def _trace_best(self, summary: list[dict], executor: Executor) -> None:
-        """Record the trace of the best design of each weighting, for the report's figures,
-        and its telemetry (from that trace: nothing more is simulated)."""
-        seed = self.config["study"]["trace_seed"]
-        for w_gf, w_rc in self.config["study"]["weightings"]:
-            candidates = [r for r in summary if (r["w_gf"], r["w_rc"]) == (w_gf, w_rc)
-                          and math.isfinite(r["best_score"])]
+        """Record the trace of each weighting's best design on the trace seed, and its static
+        equilibrium, for the reports (which draw its figures and telemetry sheet from them)."""
+        seed = self.problem.trace_seed
+        for weights in self.problem.weightings:
+            candidates = [r for r in summary if (r["w_gf"], r["w_rc"]) == weights and math.isfinite(r["best_score"])]
             if not candidates:
                 continue
             best = min(candidates, key=lambda r: r["best_score"])
             x = np.array([best[n] for n in design.NAMES])
-            traced = executor.submit(evaluation.trace_in_worker, x, seed, TRACE_INTERVAL)
-            static = executor.submit(evaluation.static_in_worker, x)
-            trace = traced.result()
-            (self.directory / "traces").mkdir(exist_ok=True)
-            trace.to_csv(self.directory / "traces" / f"best_w{w_gf:g}-{w_rc:g}_seed{seed}.csv", index=False)
-            if len(trace) < 2:      # the run failed at its start: no time to read
-                continue
-            name = f"best_w{w_gf:g}-{w_rc:g}"
-            sheet = telemetry.analyse([trace], x, self.settings.model,
-                                      f"{self.config['study']['name']} {name}, seed {seed}",
-                                      sag_percent=-100.0 * static.result()["x1"])
-            telemetry.write(sheet, self.directory / "telemetry" / name)
+            traced = executor.submit(tasks.trace_in_worker, x, seed, TRACE_INTERVAL)
+            static = executor.submit(tasks.static_in_worker, x)
+            results.write_best_trace(self.folder.traces_dir, weights, seed, traced.result(), static.result())

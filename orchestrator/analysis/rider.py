@@ -17,9 +17,9 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from . import design
-from .evaluation import format_seed_list, format_speeds
-from .fmu import RunOutcome
+from .. import design, limits
+from ..problem import format_seed_list, format_speeds
+from ..sim.outcomes import RideOutcome
 
 EVENT_SEEDS = "event_seeds"       # the summary's count of seeds behind the ride events
 
@@ -28,14 +28,14 @@ def static_summary(x, static_outputs: dict[str, float], m1: float) -> dict[str, 
     """Sag, static tire compression and the four damping ratios of design x.
 
     static_outputs are the FMU's outputs at static equilibrium (x1, x2)."""
-    summary = {"sag_percent": -100.0 * static_outputs["x1"],
-               "tire_compression_percent": 100.0 * (1.0 - static_outputs["x2"])}
+    summary = {"sag_percent": limits.sag_percent(static_outputs),
+               "tire_compression_percent": limits.tire_compression_percent(static_outputs)}
     for name, zeta in design.damping_ratios(x, m1).items():
         summary[f"zeta_{name[2:]}"] = zeta
     return summary
 
 
-def event_summary(runs: Sequence[RunOutcome]) -> dict[str, float]:
+def event_summary(runs: Sequence[RideOutcome]) -> dict[str, float]:
     """The ride events of the runs that completed, as means per run, with their count
     under EVENT_SEEDS: rim strikes (entries into x2 <= 0) and time on the rim, bottom-outs
     (entries into x1 <= -1), top-outs (entries into x1 >= 0) and time airborne (x2 > 1);

@@ -1,9 +1,9 @@
 """The FMI layer of the orchestrator: load the QuarterBike FMU once per process with
 fmpy and run it fast.
 
-A run resets a long-lived instance, sets parameters, and takes a single doStep over the
-whole run when only the score is needed: the objectives come from the FMU's
-accumulators, so Python does a dozen FMI calls per run, not one per millisecond.
+A ride resets a long-lived instance, sets parameters, and takes a single doStep over the
+whole ride when only the score is needed: the objectives come from the FMU's
+accumulators, so Python does a dozen FMI calls per ride, not one per millisecond.
 Traces (every output at a chosen interval) take one doStep per sample and are only
 recorded when asked for.
 """
@@ -16,7 +16,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,13 +25,15 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime)
 
-PROJECT_ROOT = Path(__file__).resolve().parent.parent
+from .outcomes import RideOutcome, objectives
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_FMU = PROJECT_ROOT / "build" / "QuarterBike.fmu"
 
 # The outputs a trace records, in the FMU's order.
 TRACE_OUTPUTS = ("y1", "v1", "a1", "y2", "v2", "a2", "yg", "x1", "x2", "v_net", "b1",
                  "k1_mod", "k2_mod", "gap", "int_gap", "int_a1_sq")
-# The ride events a run reports (docs/fmu_variables.md), as RunOutcome fields.
+# The ride events a ride reports (docs/fmu_variables.md), as RideOutcome fields.
 EVENT_REALS = ("rim_time", "bottom_time", "airborne_time", "min_x1", "min_x2")
 EVENT_INTEGERS = ("rim_strikes", "bottom_outs", "top_outs")
 # Read once at the end of a run: one GetReal and one GetInteger.
@@ -63,36 +64,6 @@ def locate_fmu(path: str | Path | None = None, build_if_missing: bool = True) ->
     return DEFAULT_FMU
 
 
-@dataclass
-class RunOutcome:
-    """One simulation run: objectives from the accumulators, or the reason it failed.
-
-    The ride events cover the run up to time_reached (also of a failed run); NaN and 0
-    when the FMU had none to give (the run never started)."""
-    ground_following: float
-    ride_comfort: float
-    failed: bool
-    reason: str
-    steps: int
-    rejected: int
-    wall_time: float
-    time_reached: float
-    trace: pd.DataFrame | None = None
-    rim_time: float = math.nan         # s with x2 <= 0 (on the rim)
-    rim_strikes: int = 0               # entries into x2 <= 0
-    bottom_time: float = math.nan      # s with x1 <= -1 (past full compression)
-    bottom_outs: int = 0               # entries into x1 <= -1
-    top_outs: int = 0                  # entries into x1 >= 0 (past full extension)
-    airborne_time: float = math.nan    # s with x2 > 1
-    min_x1: float = math.nan           # smallest x1 and x2 at the integrator's points
-    min_x2: float = math.nan
-
-
-def objectives(int_gap: float, int_a1_sq: float, duration: float) -> tuple[float, float]:
-    """Ground following and ride comfort from the run's integrals."""
-    return int_gap / duration, math.sqrt(int_a1_sq / duration) if int_a1_sq >= 0 else math.nan
-
-
 class QuarterBikeFmu:
     """The FMU extracted and described once per process; instances come from here."""
 
@@ -117,7 +88,7 @@ class QuarterBikeFmu:
 
 
 class FmuInstance:
-    """One FMI instance reused for many runs (reset between them), with its own log."""
+    """One FMI instance reused for many rides (reset between them), with its own log."""
 
     def __init__(self, fmu: QuarterBikeFmu, name: str):
         self.fmu = fmu
@@ -138,8 +109,8 @@ class FmuInstance:
     def _log(self, environment, name, status, category, message):
         self.messages.append(message.decode(errors="replace").replace("%%", "%"))
 
-    def run(self, reals: dict[str, float], integers: dict[str, int], terrain_file: str,
-            duration: float, rtol: float, trace_interval: float | None = None) -> RunOutcome:
+    def ride(self, reals: dict[str, float], integers: dict[str, int], terrain_file: str,
+             duration: float, rtol: float, trace_interval: float | None = None) -> RideOutcome:
         """Simulate [0, duration]. Failures are outcomes with a reason, not exceptions."""
         self.messages.clear()
         started = time.perf_counter()
@@ -162,7 +133,7 @@ class FmuInstance:
             trace = pd.DataFrame(np.array(samples).reshape(-1, 1 + len(TRACE_OUTPUTS)),
                                  columns=("time", *TRACE_OUTPUTS))
         events = {**dict(zip(EVENT_REALS, event_reals)), **dict(zip(EVENT_INTEGERS, event_counts))}
-        return RunOutcome(gf, rc, failure is not None, failure or "", steps, rejected,
+        return RideOutcome(gf, rc, failure is not None, failure or "", steps, rejected,
                           time.perf_counter() - started, self._time_reached(duration, failure), trace,
                           **events)
 

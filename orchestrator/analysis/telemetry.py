@@ -17,7 +17,8 @@ joined across the seam between two seeds.
 - :func:`read_measured`     a measured ``time,travel`` CSV, checked line by line
 - :func:`analyse_measured`  Telemetry of a measured travel record
 - :func:`write_tables`      ``telemetry.csv`` and ``telemetry_summary.csv``
-- :func:`write`             the two tables and the ``telemetry.png`` sheet
+
+Numbers only: the sheet is drawn by reports/telemetry_sheet.py.
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import design
+from .. import design
 
 ZONES = ("HSC", "LSC", "LSR", "HSR")
 ZONE_COLUMNS = ("zone", "time_percent", "mean_abs_velocity")
@@ -375,15 +376,3 @@ def write_tables(telemetry: Telemetry, directory: str | Path, stem: str = "telem
     telemetry.zones[list(ZONE_COLUMNS)].to_csv(zones, index=False)
     telemetry.summary[list(SUMMARY_COLUMNS)].to_csv(summary, index=False)
     return [zones, summary]
-
-
-def write(telemetry: Telemetry, directory: str | Path, measured: Telemetry | None = None) -> list[Path]:
-    """telemetry.csv, telemetry_summary.csv and the telemetry.png sheet (with the measured
-    record drawn over the simulated one when given, whose own tables are then
-    telemetry_measured.csv and telemetry_measured_summary.csv)."""
-    from .telemetry_plots import plot_telemetry   # matplotlib only when a sheet is drawn
-    written = write_tables(telemetry, directory)
-    if measured is not None:
-        written += write_tables(measured, directory, "telemetry_measured")
-    written.append(plot_telemetry(telemetry, Path(directory) / "telemetry.png", measured=measured))
-    return written

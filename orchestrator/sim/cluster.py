@@ -24,8 +24,9 @@ from concurrent.futures import Executor, Future
 from contextlib import contextmanager
 from pathlib import Path
 
-from . import evaluation
-from .evaluation import EvaluationSettings
+from ..problem import EvaluationSettings
+from . import tasks
+from .evaluator import ensure_tables
 from .fmu import locate_fmu
 from .workers import WorkerLost
 
@@ -59,7 +60,7 @@ def parse_scheduler(text: str) -> tuple[str, int | str]:
 def make_plugin(settings: EvaluationSettings, terrain_dir, fmu_path=None):
     """A worker plugin carrying the FMU and the tables; it builds each worker's evaluator."""
     distributed = _distributed()
-    tables = evaluation.ensure_tables(settings, terrain_dir)
+    tables = ensure_tables(settings, terrain_dir)
     payload = {path.relative_to(Path(terrain_dir).resolve()).as_posix(): path.read_bytes()
                for path in tables.values()}
     fmu_bytes = Path(locate_fmu(fmu_path)).read_bytes()
@@ -72,10 +73,10 @@ def make_plugin(settings: EvaluationSettings, terrain_dir, fmu_path=None):
             for name, data in payload.items():
                 (self.directory / "terrain" / name).parent.mkdir(parents=True, exist_ok=True)
                 (self.directory / "terrain" / name).write_bytes(data)
-            evaluation.start_worker(settings, self.directory / "terrain", fmu)
+            tasks.start_worker(settings, self.directory / "terrain", fmu)
 
         def teardown(self, worker):
-            evaluation.stop_worker()
+            tasks.stop_worker()
             shutil.rmtree(self.directory, ignore_errors=True)
 
     return EvaluatorPlugin()

@@ -1,0 +1,340 @@
+"""Tunings from saved results side by side, optionally re-scored on fresh terrain seeds.
+
+An input is either a study directory (``results/<study>/``: the best run of each weighting
+from its runs.csv, or every run) or a CSV file with the eight design columns (one tuning
+per row: a study's runs.csv, evaluations.csv or reports/table2.csv, or a hand-written
+file). :func:`run_compare` puts the tunings in one table with what a rider reads off them
+(sag, static tire compression, damping ratios, the ride events of its runs), judges each
+by the plausibility rules (and, in a constrained study, names the limits it sits on) and,
+given ``rescore_seeds``, scores each of them on terrain seeds the optimizers never saw: a
+tuning whose score rises markedly there was fitted to the study's seeds rather than to
+rough ground in general.
+
+It writes ``comparison.csv``, ``comparison.md``, ``comparison.png`` and, from a trace of each
+tuning on the scoring seeds (the rescoring seeds, else the first seed of the settings),
+``comparison_telemetry.png`` with their travel and velocity histograms and damper-zone
+shares overlaid; :func:`format_comparison` gives the same tables for a terminal. When two or
+more inputs are study directories with an evaluations.csv it also writes
+``comparison_profiles.csv`` and ``comparison_profiles.png``: the data profiles
+(reports/profiles.py) of every run of those studies pooled, over the weightings they share,
+each weighting's best score f_L taken over all of them, one curve per optimizer and study
+labelled "<optimizer> (<hyper-parameter preset>)", or "<optimizer> (<study name>)" when two
+studies have the same preset (:func:`comparison_profiles`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from .. import design, limits
+from ..problem import EvaluationSettings, TuningProblem, format_seed_list, format_speeds
+from ..reports import profiles as data_profiles
+from ..reports.study_results import load_study
+from ..study.folder import StudyFolder
+from . import rider, telemetry
+from .telemetry import Telemetry
+from .tunings import TUNING_COLUMNS, load_tunings, study_name
+
+__all__ = ["CompareResult", "TUNING_COLUMNS", "RIDER_COLUMNS", "PLAUSIBILITY_COLUMNS", "ACTIVE_LIMITS_COLUMN",
+           "RESCORE_COLUMNS", "compare_tunings", "comparison_profiles", "load_tunings"]
+
+RIDER_COLUMNS = ["sag_percent", "tire_compression_percent", "zeta_RH", "zeta_RL", "zeta_CL", "zeta_CH",
+                 "rim_strikes", "rim_time", "bottom_outs", "airborne_time"]
+EVENT_COLUMNS = RIDER_COLUMNS[-4:]      # means per run over the judging seeds
+PLAUSIBILITY_COLUMNS = ["plausible", "implausible_reasons"]
+ACTIVE_LIMITS_COLUMN = "active_limits"  # only when the settings have constraint limits
+RESCORE_COLUMNS = ["rescored_ground_following", "rescored_ride_comfort", "rescored_penalty",
+                   "rescored_score", "score_change", "score_change_percent", "rescored_failed",
+                   "rescored_reason"]
+TRACE_INTERVAL = 1e-3   # s, the telemetry's sample interval (as simulate's default)
+TELEMETRY_SEEDS = 5     # traced per tuning at most: a rescore on 100 seeds need not trace 100
+
+
+@dataclass
+class CompareResult:
+    table: pd.DataFrame                      # one row per tuning (the columns of comparison.csv)
+    paths: list[Path]                        # files written
+    out_dir: Path
+    rescore_seeds: tuple[int, ...] | None
+    settings: EvaluationSettings             # model, solver, terrain, limits; the judging seeds
+    notes: list[str] = field(default_factory=list)
+    telemetry: dict[str, Telemetry] = field(default_factory=dict)   # label -> over telemetry_seeds
+    telemetry_seeds: tuple[int, ...] = ()    # the first TELEMETRY_SEEDS rescoring seeds, else the first seed
+    profiles: pd.DataFrame | None = None     # comparison_profiles.csv, None when not written
+
+    @property
+    def constrained(self) -> bool:
+        """Whether the settings have [constraints] limits (then the table has active_limits)."""
+        return self.settings.constraint_limits.any
+
+
+# --------------------------------------------------------------------------- scoring
+
+def _tuning_telemetry(labels, points, sags, futures, model) -> dict[str, Telemetry]:
+    """Each tuning's telemetry from its traces, analysed as they arrive so that only one
+    tuning's traces are held at a time; a tuning without a successful trace is left out."""
+    from ..sim.tasks import result_or
+    found = {}
+    for label, x, sag, future in zip(labels, points, sags, futures):
+        traces = result_or(future, lambda lost: [])
+        if traces:
+            found[label] = telemetry.analyse(traces, x, model, label,
+                                             sag_percent=sag if math.isfinite(sag) else None)
+    return found
+
+
+def _study_notes(inputs, settings: EvaluationSettings, rescore_seeds) -> list[str]:
+    """Warn where a study's saved scores are not comparable with the rescoring."""
+    notes = []
+    for path in _study_folders(inputs):
+        study = _problem_or_none(path)
+        if study is None:
+            continue
+        name = study_name(path)
+        theirs, here = dataclasses.asdict(study.settings.model), dataclasses.asdict(settings.model)
+        different = [f"{k} = {v:g} (here {here[k]:g})" for k, v in theirs.items() if v != here[k]]
+        if different:
+            notes.append(f"study {name} used other model constants: {', '.join(different)}; its saved "
+                         "scores are not directly comparable with the rescored ones")
+        shared = sorted(set(study.settings.seeds) & set(rescore_seeds or ()))
+        if shared:
+            notes.append(f"study {name} was optimized on seed(s) {', '.join(map(str, shared))}, "
+                         "which are among the rescoring seeds: those are not fresh terrain")
+    return notes
+
+
+def _study_folders(inputs) -> list[Path]:
+    return [Path(item) for item in inputs if StudyFolder(item).has_config()]
+
+
+def _problem_or_none(directory: Path) -> TuningProblem | None:
+    """The problem a study posed, from its config.toml (None if unreadable)."""
+    try:
+        return StudyFolder(directory).problem
+    except (OSError, ValueError):
+        return None
+
+
+def _problem_for(inputs, notes: list[str]) -> tuple[TuningProblem, str | None]:
+    """The first study's problem (model, solver, terrain, limits) and its name; the defaults
+    and None if no study has a readable config.toml. Studies whose settings differ from it
+    are noted."""
+    chosen, chosen_name = None, None
+    for path in _study_folders(inputs):
+        found = _problem_or_none(path)
+        if found is None:
+            notes.append(f"the config.toml of {study_name(path)} could not be read: its settings "
+                         "were not used")
+            continue
+        if chosen is None:
+            chosen, chosen_name = found, study_name(path)
+            continue
+        mine, theirs = chosen.settings, found.settings
+        same_limits = dataclasses.replace(theirs, seeds=mine.seeds, plausibility=mine.plausibility,
+                                          constraint_limits=mine.constraint_limits)
+        if same_limits.fingerprint() != mine.fingerprint():
+            notes.append(f"study {study_name(path)} has other model, solver or terrain settings than "
+                         f"{chosen_name}; everything here is computed with {chosen_name}'s")
+        if (theirs.plausibility, theirs.constraint_limits) != (mine.plausibility, mine.constraint_limits):
+            notes.append(f"study {study_name(path)} has other [plausibility] or [constraints] limits "
+                         f"than {chosen_name}; every tuning here is judged by {chosen_name}'s")
+    if chosen is None:
+        return TuningProblem(), None
+    notes.append(f"model, solver and terrain settings: those of study {chosen_name}")
+    return chosen, chosen_name
+
+
+def _judgement_notes(settings: EvaluationSettings, study: str | None, given: bool,
+                     rescoring: bool) -> list[str]:
+    """Which seeds judged the tunings and where the rules and limits come from: the
+    settings given to compare_tunings (``given``), else those of ``study``'s config.toml, else
+    the defaults."""
+    if rescoring:
+        whose = "the rescoring seeds"
+    elif given:
+        whose = "the seeds of the settings given"
+    elif study:
+        whose = f"the seeds of study {study}"
+    else:
+        whose = "the default seeds"
+    default_rules = settings.plausibility == limits.PLAUSIBLE
+    if given:
+        rules = "the default plausibility rules" if default_rules else \
+            "the plausibility rules of the settings given"
+    elif study:
+        rules = f"the [plausibility] rules of study {study}'s config.toml" + \
+            (" (the default rules)" if default_rules else "")
+    else:
+        rules = "the default plausibility rules"
+    notes = [f"plausibility judged on terrain seeds {format_seed_list(settings.seeds)} ({whose}), by "
+             f"{rules}; the ride events are means per run over the same seeds"]
+    if settings.speeds:
+        notes.append(f"every seed ridden at {format_speeds(settings.speeds)} ([evaluation] speeds): scores "
+                     f"and ride events are means over all {settings.rides_per_point} rides")
+    if settings.constraint_limits.any:
+        where = f"the [constraints] limits of study {study}'s config.toml" if study and not given \
+            else "the constraint limits of the settings given"
+        notes.append(f"active limits: {where} that a tuning sits on (within "
+                     f"{100 * limits.ACTIVE_TOLERANCE:g} % of the bound) or beyond, on the same seeds")
+    return notes
+
+
+def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None, all_runs=False,
+                    problem: TuningProblem | None = None) -> CompareResult:
+    """Compare the tunings of ``inputs`` and write comparison.csv/.md/.png and
+    comparison_telemetry.png into ``out_dir``; when two or more inputs are study directories
+    (with an evaluations.csv), also comparison_profiles.csv/.png, their runs' data profiles
+    (:func:`comparison_profiles`, ``CompareResult.profiles``).
+
+    Every tuning gets its rider summary (sag and static tire compression from the FMU's
+    static equilibrium, damping ratios) and is evaluated on the judging seeds
+    (``rescore_seeds`` when given, else the seeds of ``settings``): the means per run of its
+    ride events, and whether it is plausible by ``settings.plausibility`` (with the reasons
+    when not); when ``settings.constraint_limits`` sets any limit, also the limits it sits
+    on or beyond (``active_limits``). With ``rescore_seeds`` (e.g. ``range(101, 121)``) the
+    same evaluation gives its scores there: ground following, ride comfort, penalty, the
+    score for its own weighting and the change against its saved score. ``settings`` gives
+    the model, solver, terrain and limits; by default those of the first study input with a
+    config.toml, else EvaluationSettings(). Each tuning is also traced, every
+    TRACE_INTERVAL, on the first TELEMETRY_SEEDS rescoring seeds (else on the first seed of
+    ``settings``) for its telemetry (``CompareResult.telemetry``).
+    ``problem`` (default: the first study's, see above) gives the settings.
+    Points are scored in guarded worker processes
+    (``workers``: default one per core, at most one per tuning); terrain tables go to
+    ``out_dir/terrain``."""
+    from ..sim import tasks     # here, not above: the reports import this module without fmpy
+    tunings = load_tunings(inputs, all_runs)
+    inputs = [inputs] if isinstance(inputs, (str, os.PathLike)) else list(inputs)
+    notes: list[str] = []
+    given, study = problem is not None, None
+    if problem is None:
+        problem, study = _problem_for(inputs, notes)
+    settings = problem.settings
+    if rescore_seeds is not None:
+        rescore_seeds = tuple(int(s) for s in rescore_seeds)
+        if not rescore_seeds:
+            raise ValueError("rescore_seeds is empty: give the terrain seeds to rescore on, e.g. 101-120")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # One evaluation per tuning on the judging seeds serves the plausibility and the rescoring.
+    scoring = dataclasses.replace(settings, seeds=rescore_seeds or settings.seeds)
+    traced_seeds = (rescore_seeds or settings.seeds[:1])[:TELEMETRY_SEEDS]
+    points = [tunings.loc[i, list(design.NAMES)].to_numpy(dtype=float) for i in tunings.index]
+    workers = max(1, min(len(points), workers or os.cpu_count() or 1))
+
+    with tasks.make_pool(scoring, out_dir / "terrain", fmu_path, workers) as pool:
+        static_futures = [pool.submit(tasks.static_in_worker, x) for x in points]
+        trace_futures = [pool.submit(tasks.traces_in_worker, x, traced_seeds, TRACE_INTERVAL) for x in points]
+        judged = tasks.evaluate_points(pool, points)
+        statics = [tasks.result_or(future, lambda lost: None) for future in static_futures]
+        sags = [limits.sag_percent(s) if s is not None else math.nan for s in statics]
+        telemetries = _tuning_telemetry(list(tunings["label"]), points, sags, trace_futures,
+                                        scoring.model)
+
+    m1 = settings.model.m1
+    table = tunings.copy()
+    summaries = []
+    for x, static in zip(points, statics):
+        zetas = {f"zeta_{k[2:]}": v for k, v in design.damping_ratios(x, m1).items()} \
+            if x[0] > 0 else {f"zeta_{k[2:]}": math.nan for k in design.DAMPING_NAMES}
+        if static is not None:
+            summaries.append({**rider.static_summary(x, static, m1), **zetas})
+        else:
+            summaries.append({"sag_percent": math.nan, "tire_compression_percent": math.nan, **zetas})
+    for summary, point in zip(summaries, judged):
+        summary.update({name: getattr(point.facts, name) for name in EVENT_COLUMNS})
+    for column in RIDER_COLUMNS:
+        table[column] = [s[column] for s in summaries]
+    table["plausible"] = [bool(point.plausible) for point in judged]
+    table["implausible_reasons"] = [point.implausible_reasons for point in judged]
+    if scoring.constraint_limits.any:
+        judge = dataclasses.replace(problem, settings=scoring)
+        table[ACTIVE_LIMITS_COLUMN] = [judge.judge(x, point.facts)[2] for x, point in zip(points, judged)]
+
+    if rescore_seeds is not None:
+        rows = []
+        for (_, tuning), point in zip(tunings.iterrows(), judged):
+            weighted = not (pd.isna(tuning["w_gf"]) or pd.isna(tuning["w_rc"]))
+            score = point.score((tuning["w_gf"], tuning["w_rc"])) if weighted else math.nan
+            saved = tuning["saved_score"]
+            change = score - saved if weighted and pd.notna(saved) and math.isfinite(saved) \
+                and math.isfinite(score) else math.nan
+            rows.append({
+                "rescored_ground_following": point.ground_following,
+                "rescored_ride_comfort": point.ride_comfort,
+                "rescored_penalty": point.penalty, "rescored_score": score, "score_change": change,
+                "score_change_percent": 100.0 * change / saved if pd.notna(change) and saved != 0
+                else math.nan,
+                "rescored_failed": bool(point.failed), "rescored_reason": point.reason,
+            })
+        for column in RESCORE_COLUMNS:
+            table[column] = [r[column] for r in rows]
+
+    notes += _study_notes(inputs, settings, rescore_seeds)
+    notes += _judgement_notes(scoring, study, given, rescore_seeds is not None)
+    profiles = comparison_profiles(inputs, notes)
+    failed = [f"{label} ({point.reason})" for label, point in zip(table["label"], judged)
+              if point.failed and not point.reason.startswith("unphysical")]
+    if failed:
+        notes.append(f"the evaluation on terrain seeds {format_seed_list(scoring.seeds)} failed for: "
+                     + "; ".join(failed))
+    if any(s is None for s in statics):
+        lost = [label for label, s in zip(table["label"], statics) if s is None]
+        notes.append("no static equilibrium (unphysical design or a failed FMU call) for: " + ", ".join(lost))
+    untraced = [label for label in table["label"] if label not in telemetries]
+    if untraced:
+        notes.append(f"no telemetry (unphysical design, or every run failed on seeds "
+                     f"{format_seed_list(traced_seeds)}) for: " + ", ".join(untraced))
+    return CompareResult(table, [], out_dir, rescore_seeds, scoring, notes, telemetries, traced_seeds, profiles)
+
+
+# --------------------------------------------------------------------------- data profiles
+
+def comparison_profiles(inputs, notes: list[str] | None = None) -> pd.DataFrame | None:
+    """The data profiles (reports/profiles.py) of every run of the study directories among
+    ``inputs``, pooled over the weightings they all have, f0 and f_L per weighting over all
+    of them; labelled "<optimizer> (<preset>)", the preset being ``[optimizers]
+    hyperparameters`` of the study's config.toml ("paper" when it has none), or "<optimizer>
+    (<study name>)" for a study whose preset another shares. The column ``source`` names the
+    study. None (with a note) when fewer than two of the inputs are studies with an
+    evaluations.csv."""
+    notes = notes if notes is not None else []
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]
+    directories, seen = [], set()
+    for item in inputs:
+        path = Path(item)
+        if not path.is_dir():
+            continue
+        if path.resolve() in seen:
+            notes.append(f"data profiles: study {study_name(path)} is given more than once; its runs "
+                         "are counted once")
+            continue
+        seen.add(path.resolve())
+        directories.append(path)
+    if len(directories) < 2:
+        return None
+    studies = []
+    for directory in directories:
+        try:
+            studies.append(load_study(directory))
+        except (FileNotFoundError, ValueError) as error:
+            notes.append(f"data profiles: study {study_name(directory)} is left out ({error})")
+    if len(studies) < 2:
+        notes.append("data profiles: fewer than two of the studies have an evaluations.csv; "
+                     "comparison_profiles.csv and .png are not written")
+        return None
+    pooled = data_profiles.pooled_evaluations(studies, notes)
+    profiles, solves = data_profiles.profiles_of(pooled, notes=notes)
+    if profiles.empty:
+        notes.append("data profiles: the studies share no weighting with a known start score; "
+                     "comparison_profiles.csv and .png are not written")
+        return None
+    source = dict(zip(pooled["label"], pooled["source"]))
+    profiles.insert(profiles.columns.get_loc("label") + 1, "source", profiles["label"].map(source))
+    return profiles

@@ -1,0 +1,69 @@
+"""`simulate`: one design looked at whole, on its problem's terrain seeds (at each of its
+speeds, if any): its score under each weighting, its plausibility verdict and the limits it
+sits on, its traces on chosen seeds, the rider's summary (its ride events over every scored
+ride) and the telemetry over the traced seeds (optionally against a measured record).
+Traces ride the terrain's own speed. The point is scored in a guarded worker process, like a
+study's, so it scores exactly as the study that posed the problem did.
+
+reports/simulation.py writes what this computes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from .. import design, limits
+from ..problem import TuningProblem, format_seed_list
+from ..sim.outcomes import PointResult, failed_point
+from . import rider, telemetry
+from .telemetry import Telemetry
+
+
+@dataclass
+class SimulationReport:
+    point: PointResult
+    problem: TuningProblem               # what the point was scored on and judged by
+    static: dict[str, float]             # outputs at static equilibrium
+    traces: dict[int, pd.DataFrame]      # terrain seed -> trace
+    summary: dict[str, float]            # the rider's numbers
+    active_limits: str = ""              # the [constraints] limits the design sits on or beyond
+    telemetry: Telemetry | None = None   # over the traced seeds; None without traces
+    measured: Telemetry | None = None    # the user's measured record, if given
+
+    @property
+    def speeds(self) -> tuple[float, ...]:
+        """The problem's speeds: then each ride's speed is shown."""
+        return self.problem.settings.speeds
+
+
+def simulate_design(x, problem: TuningProblem, terrain_dir: str | Path, trace_seeds, trace_interval: float,
+                    fmu_path=None, measured: Telemetry | None = None) -> SimulationReport:
+    """Score x on the problem's rides and trace trace_seeds; a design violating a sign
+    constraint is a ValueError: there is nothing to simulate."""
+    from ..sim import tasks     # here, not above: the reports import this module without fmpy
+    unphysical = design.unphysical_reason(x)
+    if unphysical:
+        raise ValueError(f"unphysical design, not simulated: {unphysical}")
+    with tasks.make_pool(problem.settings, terrain_dir, fmu_path, workers=1) as pool:
+        future = pool.submit(tasks.inspect_in_worker, x, list(trace_seeds), trace_interval)
+        point, static, traces = tasks.result_or(future, lambda lost: (failed_point(x, str(lost)), {}, {}))
+    summary = {}
+    if static:
+        summary = {**rider.static_summary(x, static, problem.settings.model.m1),
+                   **rider.event_summary(point.rides), **rider.traced_summary(list(traces.values()))}
+    active = "" if point.failed else problem.judge(x, point.facts)[2]
+    report = SimulationReport(point, problem, static, traces, summary, active, measured=measured)
+    report.telemetry = design_telemetry(report)
+    return report
+
+
+def design_telemetry(report: SimulationReport) -> Telemetry | None:
+    """The telemetry of the traced seeds, with the sag of the static equilibrium."""
+    if not report.traces:
+        return None
+    seeds = format_seed_list(report.traces)
+    return telemetry.analyse(list(report.traces.values()), report.point.x, report.problem.settings.model,
+                             f"simulated, seed{'s' if len(report.traces) > 1 else ''} {seeds}",
+                             sag_percent=limits.sag_percent(report.static))

@@ -1,0 +1,63 @@
+"""The look every figure shares: one colour per physical quantity and per optimizer, the figure
+size and resolution, and how a figure is made and written.
+
+Figures are built as :class:`matplotlib.figure.Figure` objects on an Agg canvas, never
+through pyplot: nothing is registered with a GUI, the user's backend is left alone, and a
+figure is freed as soon as it has been written.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+DPI = 120
+
+# One colour per physical quantity, the same in every figure.
+GROUND = "#8c6d46"
+WHEEL = "#d62728"
+FRAME = "#1f77b4"
+X1 = "#1f77b4"
+X2 = "#ff7f0e"
+X1_LIGHT = "#9ecae1"
+X2_LIGHT = "#fdc38d"
+AIR = "#c7c7c7"
+AIR_ALPHA = 0.25
+RIM = "#c44e52"
+RIM_ALPHA = 0.22
+REGIME_COLOURS = {             # background bands of the damping regimes
+    "CH": "#fdd0a2",
+    "CL": "#fee6ce",
+    "RL": "#deebf7",
+    "RH": "#c6dbef",
+}
+IMPLAUSIBLE = "#b2182b"        # a tuning no rider could fit
+PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+           "#7f7f7f", "#bcbd22", "#17becf")
+
+
+def figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save(fig: Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        fig.savefig(path, dpi=DPI, format="png")
+    finally:
+        fig.clear()
+    return path
+
+
+def title(fig: Figure, text: str | None, default: str) -> None:
+    fig.suptitle(default if text is None else text)
+
+
+def optimizer_colours(names: Sequence[str]) -> dict[str, str]:
+    """One colour per optimizer (or tuning), in the order given."""
+    return {name: PALETTE[i % len(PALETTE)] for i, name in enumerate(names)}

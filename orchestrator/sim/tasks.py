@@ -1,0 +1,108 @@
+"""What evaluation workers do, and how their results come back.
+
+A worker process (of the local guarded pool, or a Dask worker) loads the FMU and one
+instance per terrain table once (`start_worker`), then runs the tasks below against that
+evaluator. A task whose worker crashed or hung on every attempt fails with WorkerLost:
+`result_or` is the one place that becomes a result.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from .. import design
+from ..problem import EvaluationSettings
+from .evaluator import Evaluator, ensure_tables
+from .fmu import locate_fmu
+from .outcomes import PointResult, failed_point
+from .workers import GuardedPool, WorkerLost
+
+_worker_evaluator: Evaluator | None = None
+
+
+def start_worker(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None) -> None:
+    """Pool initializer: each worker process loads the FMU and its instances once."""
+    global _worker_evaluator
+    _worker_evaluator = Evaluator(settings, terrain_dir, fmu_path)
+
+
+def worker_evaluator() -> Evaluator:
+    """This worker process's evaluator (made by start_worker)."""
+    if _worker_evaluator is None:
+        raise RuntimeError("this process is not an evaluation worker: start_worker was not run")
+    return _worker_evaluator
+
+
+def stop_worker() -> None:
+    global _worker_evaluator
+    if _worker_evaluator is not None:
+        _worker_evaluator.close()
+        _worker_evaluator = None
+
+
+# ---- Tasks ----------------------------------------------------------------------------------
+
+def evaluate_in_worker(x) -> PointResult:
+    """Design x scored over every ride of the worker's settings."""
+    return worker_evaluator().evaluate(x)
+
+
+def static_in_worker(x) -> dict[str, float] | None:
+    """The FMU's outputs at the static equilibrium of design x (the FMU is only initialized,
+    nothing is simulated); None if x is unphysical or has no static equilibrium."""
+    if design.unphysical_reason(x):
+        return None
+    try:
+        return worker_evaluator().static_outputs(x)
+    except RuntimeError:
+        return None
+
+
+def trace_in_worker(x, seed: int, interval: float) -> pd.DataFrame:
+    """The trace of x on one terrain seed (at the terrain's speed) sampled every interval; a
+    failed ride's trace stops where it failed."""
+    return worker_evaluator().ride(x, seed, interval).trace
+
+
+def traces_in_worker(x, seeds, interval: float) -> list[pd.DataFrame]:
+    """The traces of x on terrain seeds, the failed rides left out; [] if x is unphysical."""
+    if design.unphysical_reason(x):
+        return []
+    rides = [worker_evaluator().ride(x, seed, interval) for seed in seeds]
+    return [ride.trace for ride in rides if not ride.failed]
+
+
+def inspect_in_worker(x, trace_seeds, interval: float):
+    """A design looked at whole: its score, static equilibrium and traces on trace_seeds
+    (a failed ride's trace too, up to where it failed)."""
+    evaluator = worker_evaluator()
+    point = evaluator.evaluate(x)
+    static = evaluator.static_outputs(x)
+    traces = {seed: evaluator.ride(x, seed, interval).trace for seed in trace_seeds}
+    return point, static, traces
+
+
+# ---- The pool and its results ---------------------------------------------------------------
+
+def result_or(future, on_lost):
+    """The task's result, or on_lost(error) when its worker was lost on every attempt."""
+    try:
+        return future.result()
+    except WorkerLost as lost:
+        return on_lost(lost)
+
+
+def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=None, workers=None) -> GuardedPool:
+    """A guarded pool of evaluators; a point may take run_time_limit per ride."""
+    fmu_path = str(locate_fmu(fmu_path))        # built here if missing, once, not by every worker
+    ensure_tables(settings, terrain_dir)        # once, before the workers
+    return GuardedPool(workers, start_worker, (settings, str(terrain_dir), fmu_path),
+                       task_timeout=settings.solver.run_time_limit * settings.rides_per_point)
+
+
+def evaluate_points(pool, points) -> list[PointResult]:
+    """Score points on the pool; a point that hung, or killed its worker on every attempt,
+    becomes a recorded failure."""
+    futures = [pool.submit(evaluate_in_worker, design.as_vector(x)) for x in points]
+    return [result_or(future, lambda lost, x=x: failed_point(x, str(lost))) for x, future in zip(points, futures)]

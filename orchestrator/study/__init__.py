@@ -1,0 +1,3 @@
+"""The study: its config (schema, TOML, fingerprint), its planning (the optimizer runs and
+their searches), its folder (the one reader of config.toml), the runner that fills it and
+the CSV files it writes. Importing the package loads nothing that simulates."""
