@@ -1,11 +1,12 @@
-"""Build the QuarterBike FMI 2.0 Co-Simulation FMU from fmu_src/.
+"""Build the QuarterBike FMU (Model Exchange and Co-Simulation) from fmu_src/.
 
-    python build_fmu.py [--out build/QuarterBike.fmu] [--cc gcc]
+    python build_fmu.py [--fmi-version 2|3] [--out build/QuarterBike.fmu] [--cc gcc]
 
-Compiles the C sources with the system C compiler against the FMI 2.0 headers that
-ship inside the installed fmpy package, generates modelDescription.xml from the one
-variable list (fmu_src/variables.def), packs binary, sources and a demo terrain table
-into the FMU, and validates the result with fmpy. The same sources give a byte-identical
+Compiles the C sources with the system C compiler against the FMI headers that ship
+inside the installed fmpy package, generates modelDescription.xml from the one variable
+list (fmu_src/variables.def), packs binary, sources and a demo terrain table into the
+FMU, and validates the result with fmpy. FMI 2.0 (build/QuarterBike.fmu) is the default;
+--fmi-version 3 writes build/QuarterBike-fmi3.fmu. The same sources give a byte-identical
 FMU, so rebuilding is idempotent.
 """
 from __future__ import annotations
@@ -27,11 +28,21 @@ from xml.etree import ElementTree as ET
 ROOT = Path(__file__).resolve().parent
 SOURCE_DIR = ROOT / "fmu_src"
 DEFAULT_OUTPUT = ROOT / "build" / "QuarterBike.fmu"
+DEFAULT_OUTPUT_FMI3 = ROOT / "build" / "QuarterBike-fmi3.fmu"
 MODEL_IDENTIFIER = "QuarterBike"
-# One run without FMI (what bench/c_loop.c links), then the FMI layer around it.
+# One run without FMI (what bench/c_loop.c links), then the FMI-free instance core that
+# every FMI version shares, then one thin layer per version.
 SIMULATION_SOURCES = ["simulation.c", "model.c", "dopri5.c", "ride_events.c", "terrain_table.c",
                       "variables.c"]
-C_SOURCES = ["fmi2_cosim.c", *SIMULATION_SOURCES, "resource_uri.c", "fmu_state.c"]
+CORE_SOURCES = ["fmu_instance.c", "model_exchange.c", *SIMULATION_SOURCES, "resource_uri.c",
+                "fmu_state.c"]
+LAYER_SOURCES = {2: "fmi2_functions.c", 3: "fmi3_functions.c"}
+C_SOURCES = [LAYER_SOURCES[2], *CORE_SOURCES]          # FMI 2.0
+FMI3_C_SOURCES = [LAYER_SOURCES[3], *CORE_SOURCES]
+
+
+def c_sources(fmi_version: int = 2) -> list[str]:
+    return C_SOURCES if fmi_version == 2 else FMI3_C_SOURCES
 DEMO_TERRAIN = "demo_terrain.csv"
 DEMO_TERRAIN_SEED = 1
 CFLAGS = ["-std=c11", "-O2", "-Wall", "-Wextra", "-ffp-contract=off"]
@@ -40,7 +51,7 @@ CFLAGS = ["-std=c11", "-O2", "-Wall", "-Wextra", "-ffp-contract=off"]
 UNITS = {
     "1": {}, "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
     "kg": {"kg": 1}, "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1},
-    "s/m": {"s": 1, "m": -1}, "s": {"s": 1}, "m2/s3": {"m": 2, "s": -3},
+    "s/m": {"s": 1, "m": -1}, "s": {"s": 1}, "m2/s3": {"m": 2, "s": -3}, "m2/s4": {"m": 2, "s": -4},
 }
 LOG_CATEGORIES = {
     "logStatusWarning": "Warnings (e.g. the run passes the end of the terrain table); only with logging on",
@@ -79,10 +90,17 @@ class Variable:
 class ModelInfo:
     variables: list[Variable]
     default_experiment: dict[str, str]
+    states: list[tuple[str, str]] = field(default_factory=list)   # (state, its derivative)
+    event_indicators: list[str] = field(default_factory=list)
+    independent: Variable | None = None                           # FMI 3.0's time
+
+    def by_name(self) -> dict[str, Variable]:
+        return {v.name: v for v in self.variables}
 
 
 _ENTRY = re.compile(r"^(REAL_PARAMETER|INTEGER_PARAMETER|STRING_PARAMETER|REAL_INPUT|REAL_OUTPUT|"
-                    r"INTEGER_OUTPUT|DEFAULT_EXPERIMENT)\s*\((.*)\)\s*$")
+                    r"INTEGER_OUTPUT|INDEPENDENT|CONTINUOUS_STATE|EVENT_INDICATOR|DEFAULT_EXPERIMENT)"
+                    r"\s*\((.*)\)\s*$")
 _ARGUMENT = re.compile(r'\s*("(?:[^"\\]|\\.)*"|[^,]+?)\s*(?:,|$)')
 _BOUNDS = {"ANY": {}, "POSITIVE": {"min": "0"}, "NONNEGATIVE": {"min": "0"}, "NEGATIVE": {"max": "0"}}
 
@@ -93,7 +111,7 @@ def _arguments(text: str) -> list[str]:
 
 def parse_variables(path: Path = SOURCE_DIR / "variables.def") -> ModelInfo:
     """Read variables.def: the entries at the start of a line, outside comments."""
-    variables, experiment = [], {}
+    info = ModelInfo([], {})
     for number, line in enumerate(path.read_text().splitlines(), 1):
         match = _ENTRY.match(line.strip())
         if not match or line.startswith("#"):
@@ -101,15 +119,37 @@ def parse_variables(path: Path = SOURCE_DIR / "variables.def") -> ModelInfo:
         kind, args = match.group(1), _arguments(match.group(2))
         try:
             if kind == "DEFAULT_EXPERIMENT":
-                experiment = dict(zip(("startTime", "stopTime", "tolerance", "stepSize"), args, strict=True))
-                continue
-            variables.append(_variable(kind, args))
+                info.default_experiment = dict(zip(("startTime", "stopTime", "tolerance", "stepSize"),
+                                                   args, strict=True))
+            elif kind == "CONTINUOUS_STATE":
+                state, derivative = args
+                info.states.append((state, derivative))
+            elif kind == "EVENT_INDICATOR":
+                (variable,) = args
+                info.event_indicators.append(variable)
+            elif kind == "INDEPENDENT":
+                name, vr, unit, description = args
+                info.independent = Variable(kind, name, int(vr), description, unit=unit)
+            else:
+                info.variables.append(_variable(kind, args))
         except (ValueError, KeyError) as error:
             raise BuildError(f"{path}:{number}: malformed {kind} entry ({error})") from error
-    references = [v.value_reference for v in variables]
+    _check_model_exchange(path, info)
+    return info
+
+
+def _check_model_exchange(path: Path, info: ModelInfo) -> None:
+    """Unique value references (time's included); states, derivatives and indicators are
+    Real outputs."""
+    references = [v.value_reference for v in info.variables]
+    references += [info.independent.value_reference] if info.independent else []
     if len(set(references)) != len(references):
         raise BuildError(f"{path}: value references are not unique")
-    return ModelInfo(variables, experiment)
+    by_name = info.by_name()
+    named = [name for pair in info.states for name in pair] + info.event_indicators
+    for name in named:
+        if name not in by_name or by_name[name].kind != "REAL_OUTPUT":
+            raise BuildError(f"{path}: '{name}' (a state, derivative or event indicator) is not a Real output")
 
 
 def _variable(kind: str, args: list[str]) -> Variable:
@@ -140,23 +180,15 @@ def _number(text: str) -> str:
     return repr(int(value)) if value.is_integer() and abs(value) < 1e15 else repr(value)
 
 
-def model_description(info: ModelInfo, guid: str) -> bytes:
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0", "modelName": MODEL_IDENTIFIER, "guid": guid,
-        "description": "Quarter-bike suspension: frame and wheel masses, nonlinear spring, "
-                       "four-regime damper and tire, rolling over tabulated terrain",
-        "generationTool": "build_fmu.py", "variableNamingConvention": "flat",
-        "numberOfEventIndicators": "0"})
-    cosim = ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": MODEL_IDENTIFIER, "canHandleVariableCommunicationStepSize": "true",
-        "canInterpolateInputs": "true", "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true"})
-    sources = ET.SubElement(cosim, "SourceFiles")
-    for name in C_SOURCES:
-        ET.SubElement(sources, "File", {"name": name})
+DESCRIPTION = ("Quarter-bike suspension: frame and wheel masses, nonlinear spring, "
+               "four-regime damper and tire, rolling over tabulated terrain")
 
+
+def _units_categories_experiment(root: ET.Element, info: ModelInfo) -> None:
+    """The elements both FMI versions write alike, in the schema's order."""
     units = ET.SubElement(root, "UnitDefinitions")
-    for unit in sorted({v.unit for v in info.variables if v.unit}):
+    independent = [info.independent] if info.independent and root.get("fmiVersion") == "3.0" else []
+    for unit in sorted({v.unit for v in info.variables + independent if v.unit}):
         ET.SubElement(ET.SubElement(units, "Unit", {"name": unit}), "BaseUnit",
                       {k: str(e) for k, e in UNITS[unit].items()})
     categories = ET.SubElement(root, "LogCategories")
@@ -164,19 +196,114 @@ def model_description(info: ModelInfo, guid: str) -> bytes:
         ET.SubElement(categories, "Category", {"name": name, "description": description})
     ET.SubElement(root, "DefaultExperiment", {k: _number(v) for k, v in info.default_experiment.items()})
 
-    variables = ET.SubElement(root, "ModelVariables")
-    outputs = []
-    for index, v in enumerate(info.variables, 1):
-        variables.append(_scalar_variable(v))
-        if v.causality == "output":
-            outputs.append(index)
-    structure = ET.SubElement(root, "ModelStructure")
-    for section in ("Outputs", "InitialUnknowns"):
-        element = ET.SubElement(structure, section)
-        for index in outputs:
-            ET.SubElement(element, "Unknown", {"index": str(index)})
+
+def _finish(root: ET.Element) -> bytes:
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def model_description(info: ModelInfo, guid: str) -> bytes:
+    """FMI 2.0: Model Exchange and Co-Simulation, each listing its sources."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": MODEL_IDENTIFIER, "guid": guid, "description": DESCRIPTION,
+        "generationTool": "build_fmu.py", "variableNamingConvention": "flat",
+        "numberOfEventIndicators": str(len(info.event_indicators))})
+    me = ET.SubElement(root, "ModelExchange", {
+        "modelIdentifier": MODEL_IDENTIFIER, "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true"})
+    cosim = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": MODEL_IDENTIFIER, "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "true", "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true"})
+    for interface in (me, cosim):
+        sources = ET.SubElement(interface, "SourceFiles")
+        for name in C_SOURCES:
+            ET.SubElement(sources, "File", {"name": name})
+    _units_categories_experiment(root, info)
+
+    index = {v.name: i for i, v in enumerate(info.variables, 1)}
+    derivative_of = {derivative: state for state, derivative in info.states}
+    variables = ET.SubElement(root, "ModelVariables")
+    for v in info.variables:
+        element = _scalar_variable(v)
+        if v.name in derivative_of:
+            element[0].set("derivative", str(index[derivative_of[v.name]]))
+        variables.append(element)
+    outputs = [index[v.name] for v in info.variables if v.causality == "output"]
+    structure = ET.SubElement(root, "ModelStructure")
+    sections = {"Outputs": outputs, "Derivatives": [index[d] for _, d in info.states],
+                "InitialUnknowns": outputs}
+    for section, indices in sections.items():
+        element = ET.SubElement(structure, section)
+        for i in indices:
+            ET.SubElement(element, "Unknown", {"index": str(i)})
+    return _finish(root)
+
+
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "String": "String"}
+
+
+def model_description_fmi3(info: ModelInfo, token: str) -> bytes:
+    """FMI 3.0: Model Exchange and Co-Simulation (sources in sources/buildDescription.xml)."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": MODEL_IDENTIFIER, "instantiationToken": token,
+        "description": DESCRIPTION, "generationTool": "build_fmu.py",
+        "variableNamingConvention": "flat"})
+    state_flags = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true"}
+    ET.SubElement(root, "ModelExchange", {"modelIdentifier": MODEL_IDENTIFIER,
+                                          "needsCompletedIntegratorStep": "true", **state_flags})
+    ET.SubElement(root, "CoSimulation", {"modelIdentifier": MODEL_IDENTIFIER,
+                                         "canHandleVariableCommunicationStepSize": "true", **state_flags})
+    _units_categories_experiment(root, info)
+
+    by_name = info.by_name()
+    derivative_of = {derivative: state for state, derivative in info.states}
+    variables = ET.SubElement(root, "ModelVariables")
+    time = info.independent
+    ET.SubElement(variables, "Float64", {"name": time.name, "valueReference": str(time.value_reference),
+                                         "description": time.description, "causality": "independent",
+                                         "variability": "continuous", "unit": time.unit})
+    for v in info.variables:
+        element = _fmi3_variable(v)
+        if v.name in derivative_of:
+            element.set("derivative", str(by_name[derivative_of[v.name]].value_reference))
+        variables.append(element)
+    structure = ET.SubElement(root, "ModelStructure")
+    outputs = [v.value_reference for v in info.variables if v.causality == "output"]
+    sections = [("Output", outputs),
+                ("ContinuousStateDerivative", [by_name[d].value_reference for _, d in info.states]),
+                ("InitialUnknown", outputs),
+                ("EventIndicator", [by_name[z].value_reference for z in info.event_indicators])]
+    for tag, references in sections:
+        for vr in references:
+            ET.SubElement(structure, tag, {"valueReference": str(vr)})
+    return _finish(root)
+
+
+def _fmi3_variable(v: Variable) -> ET.Element:
+    element = _scalar_variable(v)
+    typed = element[0]
+    attributes = dict(element.attrib)
+    fmi3 = ET.Element(FMI3_TYPES[v.type_name], attributes)
+    start = typed.attrib.pop("start", None)
+    if v.type_name == "String":
+        if start is not None:
+            ET.SubElement(fmi3, "Start", {"value": start})
+    elif start is not None:
+        fmi3.set("start", start)
+    for key, value in typed.attrib.items():
+        fmi3.set(key, value)
+    return fmi3
+
+
+def build_description(sources: list[str]) -> bytes:
+    """FMI 3.0's sources/buildDescription.xml: what `fmpy compile` and other tools build from."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    configuration = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": MODEL_IDENTIFIER})
+    source_set = ET.SubElement(configuration, "SourceFileSet", {"language": "C11"})
+    for name in sources:
+        ET.SubElement(source_set, "SourceFile", {"name": name})
+    return _finish(root)
 
 
 def _scalar_variable(v: Variable) -> ET.Element:
@@ -242,15 +369,15 @@ def variables_markdown(info: ModelInfo) -> str:
 
 # ---- Compiling --------------------------------------------------------------------------
 
-def fmi_headers() -> Path:
-    """The FMI 2.0 headers inside the installed fmpy package."""
+def fmi_headers(fmi_version: int = 2) -> Path:
+    """The FMI headers (2.0 or 3.0) inside the installed fmpy package."""
     try:
         import fmpy
     except ImportError as error:
         raise BuildError("fmpy is not installed: run `pip install -e .` first") from error
     headers = Path(fmpy.__file__).parent / "c-code"
-    if not (headers / "fmi2Functions.h").is_file():
-        raise BuildError(f"fmpy {fmpy.__version__} ships no FMI 2.0 headers in {headers}; "
+    if not (headers / f"fmi{fmi_version}Functions.h").is_file():
+        raise BuildError(f"fmpy {fmpy.__version__} ships no FMI {fmi_version}.0 headers in {headers}; "
                          "upgrade it with `pip install -U fmpy`")
     return headers
 
@@ -295,9 +422,10 @@ def write_guid_header(directory: Path, guid: str) -> Path:
 
 # ---- Packing and validating -------------------------------------------------------------
 
-def _platform() -> tuple[str, str]:
-    from fmpy import platform, sharedLibraryExtension
-    return platform, sharedLibraryExtension
+def _platform(fmi_version: int = 2) -> tuple[str, str]:
+    """The binaries/ folder of this platform (FMI 3.0 names it by a tuple) and the library suffix."""
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+    return (platform if fmi_version == 2 else platform_tuple), sharedLibraryExtension
 
 
 def _write_zip(archive: Path, files: dict[str, bytes]) -> None:
@@ -321,36 +449,50 @@ def demo_terrain_csv(directory: Path) -> Path:
 
 
 def validate(fmu: Path) -> None:
-    """fmpy's model-description validation, then a one-second run on the demo table."""
+    """fmpy's model-description validation, then a one-second run of each interface on the
+    demo table."""
     from fmpy import simulate_fmu
     from fmpy.validation import validate_fmu
     problems = validate_fmu(str(fmu))
     if problems:
         raise BuildError("fmpy rejects the FMU:\n  " + "\n  ".join(problems))
-    result = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.1,
-                          start_values={"terrain_file": DEMO_TERRAIN}, output=["y1", "int_a1_sq"])
     import numpy as np
-    if not np.isfinite(np.array(result.tolist(), dtype=float)).all():
-        raise BuildError("the FMU ran but produced NaN outputs on the demo terrain")
+    for interface in ("CoSimulation", "ModelExchange"):
+        result = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.1, fmi_type=interface,
+                              start_values={"terrain_file": DEMO_TERRAIN}, output=["y1", "int_a1_sq"])
+        if not np.isfinite(np.array(result.tolist(), dtype=float)).all():
+            raise BuildError(f"the FMU ran ({interface}) but produced NaN outputs on the demo terrain")
 
 
-def build(output: Path = DEFAULT_OUTPUT, compiler: str | None = None, check: bool = True) -> Path:
+def build(output: Path | None = None, compiler: str | None = None, check: bool = True,
+          fmi_version: int = 2) -> Path:
+    """Build the FMI 2.0 (default) or 3.0 FMU at output (default: its place in build/)."""
+    if fmi_version not in LAYER_SOURCES:
+        raise BuildError(f"FMI version {fmi_version} is not supported (2 or 3)")
+    output = output or (DEFAULT_OUTPUT if fmi_version == 2 else DEFAULT_OUTPUT_FMI3)
     info = parse_variables()
     guid = source_guid()
-    platform, extension = _platform()
+    platform, extension = _platform(fmi_version)
+    sources = c_sources(fmi_version)
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
         write_guid_header(scratch, guid)
-        binary = compile_c([SOURCE_DIR / s for s in C_SOURCES], scratch / (MODEL_IDENTIFIER + extension),
-                           [SOURCE_DIR, scratch, fmi_headers()], shared=True, compiler=compiler)
+        binary = compile_c([SOURCE_DIR / s for s in sources], scratch / (MODEL_IDENTIFIER + extension),
+                           [SOURCE_DIR, scratch, fmi_headers(fmi_version)], shared=True, compiler=compiler)
+        description = (model_description(info, guid) if fmi_version == 2
+                       else model_description_fmi3(info, guid))
         files = {
-            "modelDescription.xml": model_description(info, guid),
+            "modelDescription.xml": description,
             f"binaries/{platform}/{MODEL_IDENTIFIER}{extension}": binary.read_bytes(),
             f"resources/{DEMO_TERRAIN}": demo_terrain_csv(scratch).read_bytes(),
             "sources/guid.h": (scratch / "guid.h").read_bytes(),
         }
+        if fmi_version == 3:
+            files["sources/buildDescription.xml"] = build_description(sources)
+        # This version's layer and the shared core; the other version's layer stays out.
+        other_layers = set(LAYER_SOURCES.values()) - {LAYER_SOURCES[fmi_version]}
         for path in sorted(SOURCE_DIR.iterdir()):
-            if path.suffix in {".c", ".h", ".def"}:
+            if path.suffix in {".c", ".h", ".def"} and path.name not in other_layers:
                 files[f"sources/{path.name}"] = path.read_bytes()
         _write_zip(output, files)
     if check:
@@ -360,7 +502,10 @@ def build(output: Path = DEFAULT_OUTPUT, compiler: str | None = None, check: boo
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUTPUT, help="FMU to write (default: %(default)s)")
+    parser.add_argument("--fmi-version", type=int, choices=sorted(LAYER_SOURCES), default=2,
+                        help="FMI version (default %(default)s)")
+    parser.add_argument("--out", type=Path, help=f"FMU to write (default: {DEFAULT_OUTPUT.relative_to(ROOT)}, "
+                        f"or {DEFAULT_OUTPUT_FMI3.relative_to(ROOT)} for FMI 3.0)")
     parser.add_argument("--cc", help="C compiler (default: $CC, cc, gcc or clang)")
     parser.add_argument("--no-validate", action="store_true", help="skip the fmpy validation")
     parser.add_argument("--docs", type=Path, help="also write the variable table (Markdown) here")
@@ -368,7 +513,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.docs:
         args.docs.write_text(variables_markdown(parse_variables()))
     try:
-        fmu = build(args.out, args.cc, check=not args.no_validate)
+        fmu = build(args.out, args.cc, check=not args.no_validate, fmi_version=args.fmi_version)
     except BuildError as error:
         print(f"build_fmu: {error}", file=sys.stderr)
         return 1

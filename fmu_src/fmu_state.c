@@ -13,7 +13,7 @@
  * checksum of all bytes before it. */
 
 static const uint8_t STATE_MAGIC[8] = {'Q', 'B', 'F', 'M', 'U', 'S', 'T', 0};
-enum { FORMAT_VERSION = 2, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
+enum { FORMAT_VERSION = 3, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
 _Static_assert(sizeof QUARTERBIKE_GUID <= GUID_FIELD, "the GUID must fit its field");
 
 /* One codec walks the fields for both directions, so writer and reader cannot disagree
@@ -153,6 +153,17 @@ static void codec_events(Codec *c, RideEvents *ev)
     codec_double(c, &ev->x2);
 }
 
+/* Model Exchange's part, after all of Co-Simulation's so that those offsets stay put. */
+static void codec_model_exchange(Codec *c, Snapshot *s)
+{
+    uint32_t interface = (uint32_t)s->interface;
+    codec_u32(c, &interface);
+    if (c->in) s->interface = (Interface)interface;
+    codec_double(c, &s->me.time);
+    codec_doubles(c, s->me.x, ME_STATES);
+    codec_events(c, &s->me.events);
+}
+
 static void codec_fields(Codec *c, SavedState *saved)
 {
     Snapshot *s = &saved->snapshot;
@@ -172,6 +183,7 @@ static void codec_fields(Codec *c, SavedState *saved)
     codec_double(c, &s->sim.input_time);
     codec_solver(c, &s->sim.solver);
     codec_events(c, &s->sim.events);
+    codec_model_exchange(c, s);
 }
 
 static void codec_header(Codec *c, uint32_t *version, uint32_t *size, char guid[GUID_FIELD])
@@ -245,8 +257,15 @@ static int check_phase(const Snapshot *s, char *problem, size_t size)
         return fail(problem, size, "phase field %u is not one FMI state", phase);
     if (s->started != 0 && s->started != 1)
         return fail(problem, size, "started flag %d is not 0 or 1", s->started);
-    if (!s->started && (phase & (PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_TERMINATED)))
+    if (!s->started && (phase & (CO_SIMULATION_PHASES | MODEL_EXCHANGE_PHASES | PHASE_TERMINATED)))
         return fail(problem, size, "phase %u needs a started run but the state has none", phase);
+    if (s->interface != INTERFACE_CO_SIMULATION && s->interface != INTERFACE_MODEL_EXCHANGE)
+        return fail(problem, size, "interface field %d is neither Co-Simulation nor Model Exchange",
+                    (int)s->interface);
+    const unsigned foreign = s->interface == INTERFACE_CO_SIMULATION ? MODEL_EXCHANGE_PHASES
+                                                                     : CO_SIMULATION_PHASES;
+    if (phase & foreign)
+        return fail(problem, size, "phase %u does not belong to the state's interface", phase);
     if (!isfinite(s->start_time)) return fail(problem, size, "start time is not finite");
     return 0;
 }
@@ -347,12 +366,30 @@ static int check_simulation(const SavedState *saved, char *problem, size_t size)
         || check_events(&sim->events, &saved->snapshot, problem, size);
 }
 
+/* The host sets Model Exchange's states and time at will: only their form can be checked.
+ * The event times are the host's states too, so they are not bounded by the run. */
+static int check_model_exchange(const MeRun *me, char *problem, size_t size)
+{
+    if (!isfinite(me->time)) return fail(problem, size, "Model Exchange time is not finite");
+    if (check_doubles_finite("Model Exchange state", me->x, ME_STATES, problem, size)) return 1;
+    const RideEvents *ev = &me->events;
+    if (ev->rim_strikes < 0 || ev->bottom_outs < 0 || ev->top_outs < 0)
+        return fail(problem, size, "Model Exchange event counts %ld/%ld/%ld are negative",
+                    ev->rim_strikes, ev->bottom_outs, ev->top_outs);
+    const double points[] = {ev->min_x1, ev->min_x2, ev->t, ev->x1, ev->x2, ev->rim_time,
+                             ev->bottom_time, ev->airborne_time};
+    for (int i = 0; i < 8; i++)
+        if (!isfinite(points[i])) return fail(problem, size, "Model Exchange event field %d is not finite", i);
+    return 0;
+}
+
 int fmu_state_validate(const SavedState *saved, char *problem, size_t problem_size)
 {
     if (saved->snapshot.sim.table) return fail(problem, problem_size, "table pointer is set");
     return check_phase(&saved->snapshot, problem, problem_size)
         || check_parameters(&saved->snapshot.sim.p, problem, problem_size)
-        || check_simulation(saved, problem, problem_size);
+        || check_simulation(saved, problem, problem_size)
+        || check_model_exchange(&saved->snapshot.me, problem, problem_size);
 }
 
 static void describe_table(const TerrainTable *table, char *text, size_t size)

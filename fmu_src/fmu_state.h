@@ -9,29 +9,41 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "model_exchange.h"
 #include "simulation.h"
 
-/* FMI 2.0 co-simulation states, as bits so that each function names the set it allows. */
+/* The FMI states of both interfaces (FMI 2.0 and 3.0 name them alike), as bits so that
+ * each function names the set it allows. Step complete is FMI 3.0's Step Mode. */
 typedef enum {
     PHASE_INSTANTIATED = 1 << 0,
     PHASE_INITIALIZATION = 1 << 1,
-    PHASE_STEP_COMPLETE = 1 << 2,
-    PHASE_STEP_FAILED = 1 << 3,
+    PHASE_STEP_COMPLETE = 1 << 2,       /* Co-Simulation */
+    PHASE_STEP_FAILED = 1 << 3,         /* Co-Simulation, after a discarded step */
     PHASE_TERMINATED = 1 << 4,
-    PHASE_ERROR = 1 << 5
+    PHASE_ERROR = 1 << 5,
+    PHASE_EVENT_MODE = 1 << 6,          /* Model Exchange */
+    PHASE_CONTINUOUS_TIME = 1 << 7      /* Model Exchange */
 } Phase;
 
 #define ANY_PHASE (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEP_COMPLETE | \
-                   PHASE_STEP_FAILED | PHASE_TERMINATED | PHASE_ERROR)
+                   PHASE_STEP_FAILED | PHASE_TERMINATED | PHASE_ERROR | PHASE_EVENT_MODE | \
+                   PHASE_CONTINUOUS_TIME)
+/* The phases after a start that only one interface has. */
+#define CO_SIMULATION_PHASES (PHASE_STEP_COMPLETE | PHASE_STEP_FAILED)
+#define MODEL_EXCHANGE_PHASES (PHASE_EVENT_MODE | PHASE_CONTINUOUS_TIME)
+
+typedef enum { INTERFACE_CO_SIMULATION = 1, INTERFACE_MODEL_EXCHANGE = 2 } Interface;
 #define AFTER_INSTANTIATION (ANY_PHASE & ~PHASE_INSTANTIATED)
 #define BEFORE_START (PHASE_INSTANTIATED | PHASE_INITIALIZATION)
 
 /* The part of an instance that fmi2GetFMUstate saves. */
 typedef struct {
     Phase phase;
-    Simulation sim;
+    Simulation sim;         /* Co-Simulation's run; its start is Model Exchange's too */
     double start_time;
-    int started;            /* sim holds the initial state for the current parameters */
+    int started;            /* sim and me hold the initial state for the current parameters */
+    Interface interface;    /* of the instance that saved it */
+    MeRun me;               /* Model Exchange's run (the host integrates it) */
 } Snapshot;
 
 /* Which terrain table a state was saved with: the table itself stays with the instance. */

@@ -46,6 +46,13 @@ void model_displacements(const Parameters *p, const double s[MECHANICAL_STATES],
     *x2 = tire_height(s, yg) / p->tire_thickness;
 }
 
+void model_displacement_rates(const Parameters *p, const double s[MECHANICAL_STATES], double ygdot,
+                              double *x1_rate, double *x2_rate)
+{
+    *x1_rate = (s[STATE_V1] - s[STATE_V2]) / p->travel;
+    *x2_rate = (s[STATE_V2] - ygdot) / p->tire_thickness;
+}
+
 void model_quantities(const Parameters *p, const double s[MECHANICAL_STATES],
                       double yg, Outputs *out)
 {

@@ -16,6 +16,10 @@ enum { STATE_Y1, STATE_V1, STATE_Y2, STATE_V2, MECHANICAL_STATES };
 void model_displacements(const Parameters *p, const double state[MECHANICAL_STATES], double yg,
                          double *x1, double *x2);
 
+/* Their rates dx1/dt and dx2/dt, given the ground's vertical velocity ygdot. */
+void model_displacement_rates(const Parameters *p, const double state[MECHANICAL_STATES], double ygdot,
+                              double *x1_rate, double *x2_rate);
+
 /* The algebraic outputs (x1, x2, v_net, b1, k1_mod, k2_mod, gap, a1, a2) and yg;
  * fields that are not functions of the state (accumulators, counters) are left alone. */
 void model_quantities(const Parameters *p, const double state[MECHANICAL_STATES],

@@ -1,3 +1,5 @@
+#include <math.h>
+
 #include "ride_events.h"
 
 /* Zone edges, in the model's normalized displacements. */
@@ -55,4 +57,39 @@ void ride_events_step(RideEvents *ev, double t, double x1, double x2)
     ev->t = t;
     ev->x1 = x1;
     ev->x2 = x2;
+}
+
+void ride_events_observe(RideEvents *ev, double x1, double x2)
+{
+    if (x1 < ev->min_x1) ev->min_x1 = x1;
+    if (x2 < ev->min_x2) ev->min_x2 = x2;
+}
+
+/* A point just after (x, rate) for the zone whose edge is level: off the edge by the
+ * direction of motion (a point at rest on the edge stays on it). */
+static double just_after(double x, double rate, double level)
+{
+    if (x != level || rate == 0.0) return x;
+    return rate > 0.0 ? nextafter(level, INFINITY) : nextafter(level, -INFINITY);
+}
+
+void ride_events_switch(RideEvents *ev, double t, double x1, double x2, double x1_rate, double x2_rate)
+{
+    const double rim_x2 = just_after(x2, x2_rate, RIM_X2), air_x2 = just_after(x2, x2_rate, AIRBORNE_X2);
+    const double bottom_x1 = just_after(x1, x1_rate, BOTTOM_X1), top_x1 = just_after(x1, x1_rate, TOP_X1);
+    ev->rim_strikes += !on_rim(ev->x2) && on_rim(rim_x2);
+    ev->bottom_outs += !bottomed(ev->x1) && bottomed(bottom_x1);
+    ev->top_outs += !topped(ev->x1) && topped(top_x1);
+    ride_events_observe(ev, x1, x2);
+    ev->t = t;
+    /* The mode keeps one x1 and one x2: the point just off whichever edge it is on. */
+    ev->x1 = x1 == BOTTOM_X1 ? bottom_x1 : top_x1;
+    ev->x2 = x2 == RIM_X2 ? rim_x2 : air_x2;
+}
+
+void ride_events_zone_rates(double x1, double x2, double *rim, double *bottom, double *airborne)
+{
+    *rim = on_rim(x2) ? 1.0 : 0.0;
+    *bottom = bottomed(x1) ? 1.0 : 0.0;
+    *airborne = x2 > AIRBORNE_X2 ? 1.0 : 0.0;
 }

@@ -25,4 +25,21 @@ void ride_events_start(RideEvents *ev, double t, double x1, double x2);
 /* Account for the step from the last accepted point to (t, x1, x2), t >= ev->t. */
 void ride_events_step(RideEvents *ev, double t, double x1, double x2);
 
+/* Model Exchange counts the same zones at state events instead of accepted steps: the
+ * host's integrator carries the times as states, and ev->x1, ev->x2 hold the point of
+ * the last event, which fixes the zones (the mode) until the next one. */
+
+/* An event at (t, x1, x2), moving at rates (x1_rate, x2_rate): an entry for each zone the
+ * trajectory is inside just after the point and was not at the last event; the zones
+ * just after become the mode. A host's event is often exactly on a zone's edge (the
+ * indicator is 0), where the zone it enters is the one the rate points into. */
+void ride_events_switch(RideEvents *ev, double t, double x1, double x2, double x1_rate, double x2_rate);
+
+/* Fold a point into the minima alone (the mode stays). */
+void ride_events_observe(RideEvents *ev, double x1, double x2);
+
+/* 1 inside, 0 outside each timed zone at (x1, x2): the rates of rim_time, bottom_time and
+ * airborne_time. */
+void ride_events_zone_rates(double x1, double x2, double *rim, double *bottom, double *airborne);
+
 #endif
