@@ -544,6 +544,11 @@ Status instance_set_input_slopes(Instance *in, const char *function, const uint3
                                  size_t n, const int order[], const double value[])
 {
     CHECK(function, BEFORE_START | PHASE_STEP_COMPLETE, n, vr, order, value);
+    if (in->interface != INTERFACE_CO_SIMULATION) {
+        instance_log(in, STATUS_ERROR, "%s: a Co-Simulation function, but this instance is Model "
+                     "Exchange (the host sets y_ground at each time instead)", function);
+        return STATUS_ERROR;
+    }
     for (size_t i = 0; i < n; i++) {
         if (vr[i] != VR_y_ground) return unknown_reference(in, function, vr[i]);
         if (order[i] < 1 || !isfinite(value[i])) {

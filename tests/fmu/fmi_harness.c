@@ -1,7 +1,7 @@
 /*
  * Exercises the FMU's C code through its FMI 2.0 functions, linked directly, for the
- * memory checker: many instantiate / run / fail / free cycles with every kind of misuse,
- * corrupted FMU states among them.
+ * memory checker: many instantiate / run / fail / free cycles of Co-Simulation and Model
+ * Exchange with every kind of misuse, corrupted FMU states among them.
  * Usage: fmi_harness GOOD_TABLE BAD_TABLE CYCLES. Exit status 0 when every call
  * returned what it should.
  */
@@ -13,6 +13,7 @@
 #include "fmi2Functions.h"
 #include "fmu_state.h"
 #include "guid.h"
+#include "model_exchange.h"
 #include "variables.h"
 
 static int failures = 0;
@@ -116,7 +117,7 @@ static void failing_runs(const char *good_table, const char *bad_table)
     fmi2FreeInstance(c);
 
     /* Refused instantiations allocate nothing that outlives them. */
-    if (fmi2Instantiate("x", fmi2ModelExchange, QUARTERBIKE_GUID, NULL, &callbacks, 0, 0)) failures++;
+    if (fmi2Instantiate("x", (fmi2Type)7, QUARTERBIKE_GUID, NULL, &callbacks, 0, 0)) failures++;
     if (fmi2Instantiate("x", fmi2CoSimulation, "{wrong}", NULL, &callbacks, 0, 0)) failures++;
     if (fmi2Instantiate("x", fmi2CoSimulation, QUARTERBIKE_GUID, NULL, NULL, 0, 0)) failures++;
     if (fmi2Instantiate("x", fmi2CoSimulation, QUARTERBIKE_GUID, "file:///x/%2", &callbacks, 0, 0))
@@ -139,9 +140,21 @@ static fmi2Component running_on_input(void)
     return c;
 }
 
+/* Use a restored state as its interface does: any status is fine, a crash or a leak is not. */
+static void use_restored(fmi2Component c)
+{
+    fmi2Real time, der[ME_STATES], z[EVENT_INDICATORS];
+    fmi2EventInfo info;
+    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
+    fmi2DoStep(c, time, 0.01, fmi2True);   /* may discard: the flip can be unphysical */
+    fmi2GetDerivatives(c, der, ME_STATES);  /* Model Exchange states; errors elsewhere */
+    fmi2GetEventIndicators(c, z, EVENT_INDICATORS);
+    fmi2NewDiscreteStates(c, &info);
+}
+
 /* Serialized states with every single bit flipped: refused, and nothing allocated. Flipped
  * and resealed, they reach the field checks: a state accepted there must run safely. */
-static void flipped_serialized_states(fmi2Component c, fmi2FMUstate good)
+static void flipped_serialized_states(fmi2Component c, fmi2FMUstate good, Interface interface)
 {
     size_t size = 0;
     EXPECT(fmi2SerializedFMUstateSize(c, good, &size), fmi2OK);
@@ -159,10 +172,13 @@ static void flipped_serialized_states(fmi2Component c, fmi2FMUstate good)
                 /* A flip may be a valid but slow setting (tiny abs_tol, huge max_steps). */
                 SavedState *accepted = bad;
                 if (accepted->snapshot.sim.p.max_steps > 500) accepted->snapshot.sim.p.max_steps = 500;
-                EXPECT(fmi2SetFMUstate(c, bad), fmi2OK);
-                fmi2Real time;
-                EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
-                fmi2DoStep(c, time, 0.01, fmi2True);   /* may discard: the flip can be unphysical */
+                /* The interface field may flip to the other one, which this instance refuses. */
+                if (accepted->snapshot.interface == interface) {
+                    EXPECT(fmi2SetFMUstate(c, bad), fmi2OK);
+                    use_restored(c);
+                } else {
+                    EXPECT(fmi2SetFMUstate(c, bad), fmi2Error);
+                }
                 EXPECT(fmi2SetFMUstate(c, good), fmi2OK);
             }
         }
@@ -208,7 +224,7 @@ static void corrupted_states(const char *good_table)
     fmi2Component c = running_on_input(), other = running_on_input();
     fmi2FMUstate good = NULL;
     EXPECT(fmi2GetFMUstate(c, &good), fmi2OK);
-    flipped_serialized_states(c, good);
+    flipped_serialized_states(c, good, INTERFACE_CO_SIMULATION);
     damaged_in_memory_states(c, other);
 
     /* A state with a table, refused where none is loaded. */
@@ -257,6 +273,169 @@ static void extreme_runs(void)
     fmi2FreeInstance(c);
 }
 
+/* ---- Model Exchange ------------------------------------------------------------------ */
+
+static fmi2Component make_me(void)
+{
+    return fmi2Instantiate("harness-me", fmi2ModelExchange, QUARTERBIKE_GUID, "file:///nonexistent/resources",
+                           &callbacks, fmi2False, fmi2True);
+}
+
+static void event_update(fmi2Component c)
+{
+    fmi2EventInfo info;
+    EXPECT(fmi2EnterEventMode(c), fmi2OK);
+    EXPECT(fmi2NewDiscreteStates(c, &info), fmi2OK);
+    if (info.newDiscreteStatesNeeded || info.terminateSimulation || info.nextEventTimeDefined) failures++;
+    EXPECT(fmi2EnterContinuousTimeMode(c), fmi2OK);
+}
+
+/* A host's loop, forward Euler with 0.1 ms steps, an event update at each sign change of
+ * an event indicator. Returns the time reached. */
+static double integrate(fmi2Component c, double t, double t_end)
+{
+    const double h = 1e-4;
+    fmi2Real x[ME_STATES], der[ME_STATES], z[EVENT_INDICATORS], z_before[EVENT_INDICATORS];
+    EXPECT(fmi2GetEventIndicators(c, z_before, EVENT_INDICATORS), fmi2OK);
+    for (; t < t_end - 0.5 * h; t += h) {
+        EXPECT(fmi2GetContinuousStates(c, x, ME_STATES), fmi2OK);
+        EXPECT(fmi2GetDerivatives(c, der, ME_STATES), fmi2OK);
+        for (int i = 0; i < ME_STATES; i++) x[i] += h * der[i];
+        EXPECT(fmi2SetTime(c, t + h), fmi2OK);
+        EXPECT(fmi2SetContinuousStates(c, x, ME_STATES), fmi2OK);
+        fmi2Boolean enter = fmi2True, terminate = fmi2True;
+        EXPECT(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &terminate), fmi2OK);
+        if (enter || terminate) failures++;
+        EXPECT(fmi2GetEventIndicators(c, z, EVENT_INDICATORS), fmi2OK);
+        int crossed = 0;
+        for (int i = 0; i < EVENT_INDICATORS; i++) crossed |= (z[i] > 0.0) != (z_before[i] > 0.0);
+        if (crossed) event_update(c);
+        memcpy(z_before, z, sizeof z);
+    }
+    return t;
+}
+
+/* Initialized, through the initial event update, in Continuous-Time Mode at t = 0. */
+static fmi2Component me_running(const char *table)
+{
+    fmi2Component c = make_me();
+    const fmi2ValueReference file_vr = VR_terrain_file;
+    fmi2Real x[ME_STATES], nominals[ME_STATES];
+    if (table) EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
+    EXPECT(fmi2GetNominalsOfContinuousStates(c, nominals, ME_STATES), fmi2OK);
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2GetContinuousStates(c, x, ME_STATES), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    fmi2EventInfo info;
+    EXPECT(fmi2NewDiscreteStates(c, &info), fmi2OK);
+    EXPECT(fmi2EnterContinuousTimeMode(c), fmi2OK);
+    return c;
+}
+
+static void model_exchange_run(const char *table)
+{
+    fmi2Component c = me_running(table);
+    double t = integrate(c, 0.0, 0.1);
+
+    /* The FMU state in Continuous-Time Mode: save, run on, restore, run again. */
+    fmi2FMUstate state = NULL, copy = NULL;
+    size_t size = 0;
+    EXPECT(fmi2GetFMUstate(c, &state), fmi2OK);
+    EXPECT(fmi2SerializedFMUstateSize(c, state, &size), fmi2OK);
+    fmi2Byte *bytes = malloc(size);
+    EXPECT(fmi2SerializeFMUstate(c, state, bytes, size), fmi2OK);
+    EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &copy), fmi2OK);
+    integrate(c, t, t + 0.05);
+    EXPECT(fmi2SetFMUstate(c, copy), fmi2OK);
+    t = integrate(c, t, t + 0.05);
+    EXPECT(fmi2FreeFMUstate(c, &state), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &copy), fmi2OK);
+    free(bytes);
+
+    fmi2Real values[4];
+    fmi2Integer counts[3];
+    const fmi2ValueReference reals[] = {VR_int_gap, VR_int_a1_sq, VR_rim_time, VR_a1_sq};
+    const fmi2ValueReference integers[] = {VR_rim_strikes, VR_bottom_outs, VR_top_outs};
+    EXPECT(fmi2GetReal(c, reals, 4, values), fmi2OK);
+    EXPECT(fmi2GetInteger(c, integers, 3, counts), fmi2OK);
+    EXPECT(fmi2Terminate(c), fmi2OK);
+    fmi2Real x[ME_STATES];
+    EXPECT(fmi2GetContinuousStates(c, x, ME_STATES), fmi2OK);   /* allowed after Terminate */
+    EXPECT(fmi2Reset(c), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
+/* Each Model Exchange function called where it must not be, or with bad arguments. */
+static void model_exchange_misuse(void)
+{
+    fmi2Component c = make_me(), cs = make();
+    fmi2Real x[ME_STATES], z[EVENT_INDICATORS];
+    fmi2EventInfo info;
+    fmi2Boolean enter, terminate;
+    const fmi2ValueReference slope_vr = VR_y_ground;
+    const fmi2Integer order = 1;
+    const fmi2Real slope = 0.1;
+
+    EXPECT(fmi2SetTime(c, 0.0), fmi2Error);                                /* instantiated */
+    EXPECT(fmi2SetContinuousStates(c, x, ME_STATES), fmi2Error);
+    EXPECT(fmi2GetDerivatives(c, x, ME_STATES), fmi2Error);
+    EXPECT(fmi2NewDiscreteStates(c, &info), fmi2Error);
+    EXPECT(fmi2EnterContinuousTimeMode(c), fmi2Error);
+    EXPECT(fmi2SetRealInputDerivatives(c, &slope_vr, 1, &order, &slope), fmi2Error);  /* CS only */
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2GetContinuousStates(c, x, ME_STATES - 1), fmi2Error);       /* wrong count */
+    EXPECT(fmi2GetEventIndicators(c, NULL, EVENT_INDICATORS), fmi2Error);  /* null array */
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.0, 0.1, fmi2True), fmi2Error);                  /* a CS function */
+    EXPECT(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &terminate), fmi2Error);  /* event mode */
+    EXPECT(fmi2SetContinuousStates(c, x, ME_STATES), fmi2Error);
+    EXPECT(fmi2EnterEventMode(c), fmi2Error);
+    EXPECT(fmi2NewDiscreteStates(c, NULL), fmi2Error);
+    EXPECT(fmi2NewDiscreteStates(c, &info), fmi2OK);
+    EXPECT(fmi2EnterContinuousTimeMode(c), fmi2OK);
+    EXPECT(fmi2GetContinuousStates(c, x, ME_STATES), fmi2OK);
+    x[2] = NAN;
+    EXPECT(fmi2SetContinuousStates(c, x, ME_STATES), fmi2Error);            /* not finite */
+    EXPECT(fmi2SetContinuousStates(c, NULL, ME_STATES), fmi2Error);
+    EXPECT(fmi2SetTime(c, INFINITY), fmi2Error);
+    EXPECT(fmi2CompletedIntegratorStep(c, fmi2True, NULL, &terminate), fmi2Error);
+    EXPECT(fmi2GetEventIndicators(c, z, EVENT_INDICATORS + 1), fmi2Error);
+
+    /* States do not cross interfaces. */
+    fmi2FMUstate me_state = NULL, cs_state = NULL, moved = NULL;
+    fmi2Byte bytes[4096];
+    size_t size = 0;
+    EXPECT(fmi2GetFMUstate(c, &me_state), fmi2OK);
+    EXPECT(fmi2SerializedFMUstateSize(c, me_state, &size), fmi2OK);
+    EXPECT(fmi2SerializeFMUstate(c, me_state, bytes, sizeof bytes), fmi2OK);
+    EXPECT(fmi2DeSerializeFMUstate(cs, bytes, size, &moved), fmi2OK);
+    EXPECT(fmi2SetFMUstate(cs, moved), fmi2Error);
+    EXPECT(fmi2GetFMUstate(cs, &cs_state), fmi2OK);
+    EXPECT(fmi2SerializeFMUstate(cs, cs_state, bytes, sizeof bytes), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(cs, &moved), fmi2OK);
+    EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &moved), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, moved), fmi2Error);
+    EXPECT(fmi2FreeFMUstate(c, &moved), fmi2OK);
+
+    /* A Co-Simulation instance refuses the Model Exchange functions, even in Initialization Mode. */
+    EXPECT(fmi2EnterInitializationMode(cs), fmi2OK);
+    EXPECT(fmi2GetDerivatives(cs, x, ME_STATES), fmi2Error);
+    EXPECT(fmi2GetNominalsOfContinuousStates(cs, x, ME_STATES), fmi2Error);
+    EXPECT(fmi2ExitInitializationMode(cs), fmi2OK);
+    EXPECT(fmi2SetTime(cs, 0.0), fmi2Error);
+    EXPECT(fmi2EnterEventMode(cs), fmi2Error);
+    EXPECT(fmi2FreeFMUstate(cs, &cs_state), fmi2OK);
+
+    /* Corrupted Model Exchange states, then the instance is whole. */
+    flipped_serialized_states(c, me_state, INTERFACE_MODEL_EXCHANGE);
+    EXPECT(fmi2SetFMUstate(c, me_state), fmi2OK);
+    integrate(c, 0.0, 0.01);
+    EXPECT(fmi2FreeFMUstate(c, &me_state), fmi2OK);
+    fmi2FreeInstance(cs);
+    fmi2FreeInstance(c);
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 4) {
@@ -269,6 +448,9 @@ int main(int argc, char **argv)
         failing_runs(argv[1], argv[2]);
         corrupted_states(argv[1]);
         extreme_runs();
+        model_exchange_run(argv[1]);
+        model_exchange_run(NULL);
+        model_exchange_misuse();
     }
     /* Two instances alive at once. */
     fmi2Component a = make(), b = make();

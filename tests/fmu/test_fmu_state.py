@@ -123,7 +123,9 @@ NAN, INF = float("nan"), float("inf")
 
 
 @pytest.mark.parametrize("field, value, reason", [
-    ("phase", 0, "phase field 0"), ("phase", 3, "phase field 3"), ("phase", 64, "phase field 64"),
+    ("phase", 0, "phase field 0"), ("phase", 3, "phase field 3"), ("phase", 256, "phase field 256"),
+    ("phase", 64, "phase 64 does not belong"), ("interface", 3, "interface field 3"),
+    ("me_x0", math.nan, "Model Exchange state"), ("me_rim_strikes", -1, "Model Exchange event counts"),
     ("started", 2, "started flag"), ("started", 0, "needs a started run"),
     ("start_time", INF, "start time"),
     ("k1", -1.0, "parameter k1"), ("m1", NAN, "parameter m1"), ("v_cross_C", 1.0, "parameter v_cross_C"),

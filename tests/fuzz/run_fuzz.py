@@ -2,7 +2,7 @@
 
     python tests/fuzz/run_fuzz.py [--seconds S] [--runs N] [--seed K] [target ...]
 
-Each target is linked with all of build_fmu.C_SOURCES: with clang and libFuzzer
+Each target is linked with all of build_fmu.C_SOURCES and the FMI 3.0 layer: with clang and libFuzzer
 (-fsanitize=fuzzer,address,undefined) when clang is installed, otherwise with gcc and
 mutation_driver.c. Every file in corpus/<name>/ and crashes/<name>/ is replayed first,
 then the target is fuzzed for S seconds (or N mutated inputs) with leak detection on. A new
@@ -87,7 +87,9 @@ def build(target: str, directory: Path) -> Path:
     """The target's executable in directory, with sanitizers; raise BuildError on failure."""
     directory.mkdir(parents=True, exist_ok=True)
     build_fmu.write_guid_header(directory, build_fmu.source_guid())
-    sources = [build_fmu.SOURCE_DIR / s for s in build_fmu.C_SOURCES] + [HERE / f"fuzz_{target}.c"]
+    # Both FMI layers over the one core: their function names do not clash.
+    linked = [*build_fmu.C_SOURCES, build_fmu.LAYER_SOURCES[3]]
+    sources = [build_fmu.SOURCE_DIR / s for s in linked] + [HERE / f"fuzz_{target}.c"]
     common = ["-g", "-O1", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
     if uses_libfuzzer():
         compiler, flags = "clang", ["-fsanitize=fuzzer,address,undefined", *common]
