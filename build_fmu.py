@@ -330,9 +330,11 @@ def _scalar_variable(v: Variable) -> ET.Element:
 RIDE_EVENT_NOTES = """\
 ## Ride events
 
-`rim_time`, `rim_strikes`, `bottom_time`, `bottom_outs`, `top_outs`, `airborne_time`, `min_x1`
-and `min_x2` are counted on the integrator's accepted steps (`fmu_src/ride_events.c`), since the
-start of the run; `fmi2Reset` clears them and the FMU state carries them.
+In Co-Simulation, `rim_time`, `rim_strikes`, `bottom_time`, `bottom_outs`, `top_outs`,
+`airborne_time`, `min_x1` and `min_x2` are counted on the integrator's accepted steps
+(`fmu_src/ride_events.c`), since the start of the run; `fmi2Reset` clears them and the FMU
+state carries them. In Model Exchange the host integrates the three times as states and the
+counts change at state events (docs/fmi.md).
 
 - **Zones.** Rim: x2 <= 0 (tire fully compressed). Bottom-out: x1 <= -1 (suspension past full
   compression). Top-out: x1 >= 0 (past full extension). Airborne: x2 > 1 (gap > 0).
@@ -364,7 +366,18 @@ def variables_markdown(info: ModelInfo) -> str:
         start = "" if v.start is None else (f'"{v.start}"' if v.type_name == "String" else _number(v.start))
         lines.append(f"| `{v.name}` | {v.causality} | {v.type_name} | {v.unit or ''} | {start} | {v.description} |")
     experiment = ", ".join(f"{k} {_number(v)}" for k, v in info.default_experiment.items())
-    return "\n".join(lines + ["", f"DefaultExperiment: {experiment}.", "", RIDE_EVENT_NOTES])
+    time = info.independent
+    lines += ["", f"DefaultExperiment: {experiment}.", "",
+              f"FMI 3.0 adds the independent variable `{time.name}` (Float64, {time.unit}, value reference "
+              f"{time.value_reference}); every other variable keeps its name and value reference, Reals as "
+              "Float64 and Integers as Int32.", "",
+              "## Model Exchange", "",
+              "Continuous states, in the order of the state vector, each with the output that is its "
+              "derivative:", "", "| # | state | derivative |", "|---|---|---|"]
+    lines += [f"| {i} | `{state}` | `{derivative}` |" for i, (state, derivative) in enumerate(info.states)]
+    lines += ["", "Event indicators, in order (a state event where one crosses zero):", ""]
+    lines += [f"{i}. `{name}`" for i, name in enumerate(info.event_indicators)]
+    return "\n".join(lines + ["", "See docs/fmi.md for what each FMU offers.", "", RIDE_EVENT_NOTES])
 
 
 # ---- Compiling --------------------------------------------------------------------------

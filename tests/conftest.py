@@ -16,3 +16,9 @@ import build_fmu  # noqa: E402
 def fmu_path() -> Path:
     """A freshly built and validated FMU at the project's default location."""
     return build_fmu.build(build_fmu.DEFAULT_OUTPUT)
+
+
+@pytest.fixture(scope="session")
+def fmu3_path(tmp_path_factory) -> Path:
+    """A freshly built and validated FMI 3.0 FMU, in a temporary folder."""
+    return build_fmu.build(tmp_path_factory.mktemp("fmu3") / "QuarterBike-fmi3.fmu", fmi_version=3)

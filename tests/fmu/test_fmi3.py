@@ -1,0 +1,142 @@
+"""The FMI 3.0 FMU: built from the same sources and variable list as the FMI 2.0 one,
+valid for fmpy, and its Co-Simulation bit for bit the FMI 2.0 Co-Simulation."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pandas as pd
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+import build_fmu
+
+from . import fmi_runs
+
+
+@pytest.fixture(scope="module")
+def tables(tmp_path_factory):
+    return fmi_runs.terrain_tables(tmp_path_factory.mktemp("fmi3_terrain"))
+
+
+def test_both_fmus_pass_fmpy_validation_and_the_schema(fmu_path, fmu3_path):
+    for path, version in ((fmu_path, "2.0"), (fmu3_path, "3.0")):
+        assert validate_fmu(str(path)) == []
+        description = read_model_description(str(path), validate=True)
+        assert description.fmiVersion == version
+
+
+def test_fmi3_declares_model_exchange_and_co_simulation_with_state_handling(fmu3_path):
+    description = read_model_description(str(fmu3_path))
+    me, cs = description.modelExchange, description.coSimulation
+    assert me.modelIdentifier == cs.modelIdentifier == build_fmu.MODEL_IDENTIFIER
+    for interface in (me, cs):
+        assert interface.canGetAndSetFMUstate and interface.canSerializeFMUstate
+    assert cs.canHandleVariableCommunicationStepSize
+    assert description.guid == build_fmu.source_guid()    # instantiationToken: the sources' GUID
+
+
+def test_fmi3_variables_are_the_fmi2_variables_plus_time(fmu_path, fmu3_path):
+    fmi2 = read_model_description(str(fmu_path)).modelVariables
+    fmi3 = read_model_description(str(fmu3_path)).modelVariables
+    independent = [v for v in fmi3 if v.causality == "independent"]
+    assert [v.name for v in independent] == ["time"]
+    assert independent[0].valueReference not in {v.valueReference for v in fmi2}
+    rest = [v for v in fmi3 if v.causality != "independent"]
+    types = {"Real": "Float64", "Integer": "Int32", "String": "String"}
+    assert [(v.name, v.valueReference, types[v.type], v.causality, v.variability, v.unit, v.start)
+            for v in fmi2] == \
+           [(v.name, v.valueReference, v.type, v.causality, v.variability, v.unit, v.start) for v in rest]
+    derivatives2 = {v.name: v.derivative.name for v in fmi2 if v.derivative}
+    derivatives3 = {v.name: v.derivative.name for v in rest if v.derivative}
+    assert derivatives2 == derivatives3 == {d: s for s, d in build_fmu.parse_variables().states}
+
+
+def test_each_fmu_carries_its_own_layer_and_the_shared_core(fmu_path, fmu3_path):
+    names2 = set(zipfile.ZipFile(fmu_path).namelist())
+    names3 = set(zipfile.ZipFile(fmu3_path).namelist())
+    core = {f"sources/{s}" for s in build_fmu.CORE_SOURCES}
+    assert core | {"sources/fmi2_functions.c"} <= names2 and "sources/fmi3_functions.c" not in names2
+    assert core | {"sources/fmi3_functions.c", "sources/buildDescription.xml"} <= names3
+    assert "sources/fmi2_functions.c" not in names3
+    build = ET.fromstring(zipfile.ZipFile(fmu3_path).read("sources/buildDescription.xml"))
+    assert [f.get("name") for f in build.iter("SourceFile")] == build_fmu.FMI3_C_SOURCES
+    assert any(n.startswith("binaries/x86_64-linux/") for n in names3)
+
+
+def test_fmi3_rebuild_is_byte_identical(tmp_path):
+    first = build_fmu.build(tmp_path / "a.fmu", check=False, fmi_version=3).read_bytes()
+    second = build_fmu.build(tmp_path / "b.fmu", check=False, fmi_version=3).read_bytes()
+    assert first == second
+
+
+def test_build_script_writes_the_fmi3_fmu(tmp_path):
+    out = tmp_path / "cli.fmu"
+    result = subprocess.run([sys.executable, str(build_fmu.ROOT / "build_fmu.py"), "--fmi-version", "3",
+                             "--out", str(out), "--no-validate"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert read_model_description(str(out)).fmiVersion == "3.0"
+
+
+STEP_PLANS = {"one step": (fmi_runs.RUN_TIME,),
+              "varying steps": (0.001, 0.25, 1.749, 3.0, 0.5, 4.5)}   # sums to 10 s
+
+
+@pytest.mark.parametrize("plan", list(STEP_PLANS))
+@pytest.mark.parametrize("design_name", ["default", "best"])
+@pytest.mark.parametrize("seed", fmi_runs.SEEDS)
+def test_fmi3_co_simulation_is_bitwise_fmi2_co_simulation(fmu_path, fmu3_path, tables, seed, design_name,
+                                                          plan, tmp_path):
+    values = fmi_runs.start_values(design_name, tables[seed])
+    results = []
+    for path, name in ((fmu_path, "fmi2"), (fmu3_path, "fmi3")):
+        run = fmi_runs.CoSimulation(path, tmp_path / name)
+        try:
+            results.append(run.run(values, STEP_PLANS[plan]))
+        finally:
+            run.free()
+    fmi2, fmi3 = results
+    assert fmi3["int_gap"].hex() == fmi2["int_gap"].hex()
+    assert fmi3["int_a1_sq"].hex() == fmi2["int_a1_sq"].hex()
+    assert fmi3 == fmi2 and fmi2["n_steps"] > 0
+
+
+def test_fmi3_state_serialization_resumes_the_run_exactly(fmu3_path, tables, tmp_path):
+    run = fmi_runs.CoSimulation(fmu3_path, tmp_path / "fmi3")
+    slave = run.slave
+    try:
+        run.run(fmi_runs.start_values("default", tables[1]), steps=(1.0,))
+        saved = slave.serializeFMUState(slave.getFMUState())
+        slave.doStep(1.0, 1.0)
+        first = run._get("int_a1_sq"), run._get("n_steps")
+        state = slave.deserializeFMUState(saved)
+        slave.setFMUState(state)
+        slave.doStep(1.0, 1.0)
+        assert (run._get("int_a1_sq"), run._get("n_steps")) == first
+        slave.freeFMUState(state)
+    finally:
+        run.free()
+
+
+@pytest.mark.slow
+def test_fmi3_sources_compile_on_their_own_with_fmpy(fmu3_path, tmp_path):
+    """A user on another platform: strip the binary, `fmpy compile` from buildDescription.xml."""
+    source_only = tmp_path / "source_only.fmu"
+    with zipfile.ZipFile(fmu3_path) as original, zipfile.ZipFile(source_only, "w") as copy:
+        for item in original.infolist():
+            if not item.filename.startswith("binaries/"):
+                copy.writestr(item, original.read(item))
+    fmpy = Path(sys.executable).with_name("fmpy")
+    result = subprocess.run([str(fmpy), "compile", str(source_only)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    out = tmp_path / "out.csv"
+    result = subprocess.run([str(fmpy), "simulate", str(source_only), "--start-values", "terrain_file",
+                             "demo_terrain.csv", "--stop-time", "0.5", "--output-file", str(out)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert np.isfinite(pd.read_csv(out)["int_a1_sq"].iloc[-1])
