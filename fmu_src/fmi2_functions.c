@@ -238,8 +238,11 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
     (void)noSetFMUStatePriorToCurrentPoint;
     if (instance_check(IN, "fmi2CompletedIntegratorStep", PHASE_CONTINUOUS_TIME, 1,
                        (const void *const[]){enterEventMode, terminateSimulation}, 2)) return fmi2Error;
-    *enterEventMode = *terminateSimulation = fmi2False;
-    return S(instance_completed_integrator_step(IN, "fmi2CompletedIntegratorStep"));
+    int step_event = 0;
+    const Status status = instance_completed_integrator_step(IN, "fmi2CompletedIntegratorStep", &step_event);
+    *enterEventMode = step_event ? fmi2True : fmi2False;
+    *terminateSimulation = fmi2False;
+    return S(status);
 }
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) { return S(instance_set_time(IN, "fmi2SetTime", time)); }

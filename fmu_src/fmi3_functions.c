@@ -421,8 +421,11 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetF
     (void)noSetFMUStatePriorToCurrentPoint;
     if (instance_check(IN, "fmi3CompletedIntegratorStep", PHASE_CONTINUOUS_TIME, 1,
                        (const void *const[]){enterEventMode, terminateSimulation}, 2)) return fmi3Error;
-    *enterEventMode = *terminateSimulation = fmi3False;
-    return S(instance_completed_integrator_step(IN, "fmi3CompletedIntegratorStep"));
+    int step_event = 0;
+    const Status status = instance_completed_integrator_step(IN, "fmi3CompletedIntegratorStep", &step_event);
+    *enterEventMode = step_event != 0;
+    *terminateSimulation = fmi3False;
+    return S(status);
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { return S(instance_set_time(IN, "fmi3SetTime", time)); }

@@ -725,10 +725,10 @@ Status instance_enter_continuous_time_mode(Instance *in, const char *function)
     return STATUS_OK;
 }
 
-Status instance_completed_integrator_step(Instance *in, const char *function)
+Status instance_completed_integrator_step(Instance *in, const char *function, int *enter_event_mode)
 {
-    CHECK(function, PHASE_CONTINUOUS_TIME, 0, NULL);
-    me_observe(&in->s.sim.p, &in->s.me, me_ground(in));
+    CHECK(function, PHASE_CONTINUOUS_TIME, 1, enter_event_mode);
+    *enter_event_mode = me_observe(&in->s.sim.p, &in->s.me, me_ground(in));
     return STATUS_OK;
 }
 

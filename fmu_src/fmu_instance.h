@@ -84,7 +84,8 @@ Status instance_get_nominals(Instance *in, const char *function, double x[], siz
 Status instance_enter_event_mode(Instance *in, const char *function);
 Status instance_update_discrete_states(Instance *in, const char *function);
 Status instance_enter_continuous_time_mode(Instance *in, const char *function);
-Status instance_completed_integrator_step(Instance *in, const char *function);
+/* *enter_event_mode: the zones changed without an event, an update is due (a step event). */
+Status instance_completed_integrator_step(Instance *in, const char *function, int *enter_event_mode);
 
 /* The FMU state: *state NULL makes a new one. */
 Status instance_get_state(Instance *in, const char *function, void **state);

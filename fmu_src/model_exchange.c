@@ -64,9 +64,9 @@ void me_update_mode(const Parameters *p, MeRun *me, double yg, double ygdot)
     ride_events_switch(&me->events, me->time, x1, x2, x1_rate, x2_rate);
 }
 
-void me_observe(const Parameters *p, MeRun *me, double yg)
+int me_observe(const Parameters *p, MeRun *me, double yg)
 {
     double x1, x2;
     model_displacements(p, me->x, yg, &x1, &x2);
-    ride_events_observe(&me->events, x1, x2);
+    return ride_events_observe(&me->events, x1, x2);
 }

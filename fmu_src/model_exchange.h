@@ -48,8 +48,9 @@ void me_event_indicators(const Parameters *p, const MeRun *me, double yg, double
  * ygdot is the ground's vertical velocity, which tells the zone an edge point enters. */
 void me_update_mode(const Parameters *p, MeRun *me, double yg, double ygdot);
 
-/* After a completed integrator step: the minima. */
-void me_observe(const Parameters *p, MeRun *me, double yg);
+/* After a completed integrator step: the minima. Returns 1 when the point left the mode's
+ * zones without an event (see ride_events_observe): the host should enter Event Mode. */
+int me_observe(const Parameters *p, MeRun *me, double yg);
 
 /* The outputs that are derivatives or event indicators, from the others: the zone rates
  * for the zones of (zone_x1, zone_x2). Co-Simulation passes the current point. */

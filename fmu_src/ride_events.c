@@ -59,10 +59,12 @@ void ride_events_step(RideEvents *ev, double t, double x1, double x2)
     ev->x2 = x2;
 }
 
-void ride_events_observe(RideEvents *ev, double x1, double x2)
+int ride_events_observe(RideEvents *ev, double x1, double x2)
 {
     if (x1 < ev->min_x1) ev->min_x1 = x1;
     if (x2 < ev->min_x2) ev->min_x2 = x2;
+    return on_rim(x2) != on_rim(ev->x2) || bottomed(x1) != bottomed(ev->x1)
+        || topped(x1) != topped(ev->x1) || (x2 > AIRBORNE_X2) != (ev->x2 > AIRBORNE_X2);
 }
 
 /* A point just after (x, rate) for the zone whose edge is level: off the edge by the

@@ -35,8 +35,11 @@ void ride_events_step(RideEvents *ev, double t, double x1, double x2);
  * indicator is 0), where the zone it enters is the one the rate points into. */
 void ride_events_switch(RideEvents *ev, double t, double x1, double x2, double x1_rate, double x2_rate);
 
-/* Fold a point into the minima alone (the mode stays). */
-void ride_events_observe(RideEvents *ev, double x1, double x2);
+/* Fold a point into the minima alone (the mode stays). Returns 1 when the point is in
+ * other zones than the mode: an edge was crossed where the host reported no event (a root
+ * finder does not report an indicator that leaves exactly 0, as at a start at rest on an
+ * edge), so the host should make one. */
+int ride_events_observe(RideEvents *ev, double x1, double x2);
 
 /* 1 inside, 0 outside each timed zone at (x1, x2): the rates of rim_time, bottom_time and
  * airborne_time. */

@@ -159,9 +159,9 @@ static double integrate(fmi3Instance c, double t, double t_end)
         EXPECT(fmi3SetContinuousStates(c, x, ME_STATES), fmi3OK);
         fmi3Boolean enter = fmi3True, terminate = fmi3True;
         EXPECT(fmi3CompletedIntegratorStep(c, fmi3True, &enter, &terminate), fmi3OK);
-        CHECK(!enter && !terminate);
+        CHECK(!terminate);
         EXPECT(fmi3GetEventIndicators(c, z, EVENT_INDICATORS), fmi3OK);
-        int crossed = 0;
+        int crossed = enter;     /* a step event: the FMU saw the zones change */
         for (int i = 0; i < EVENT_INDICATORS; i++) crossed |= (z[i] > 0.0) != (z_before[i] > 0.0);
         if (crossed) {
             EXPECT(fmi3EnterEventMode(c), fmi3OK);

@@ -305,9 +305,9 @@ static double integrate(fmi2Component c, double t, double t_end)
         EXPECT(fmi2SetContinuousStates(c, x, ME_STATES), fmi2OK);
         fmi2Boolean enter = fmi2True, terminate = fmi2True;
         EXPECT(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &terminate), fmi2OK);
-        if (enter || terminate) failures++;
+        if (terminate) failures++;
         EXPECT(fmi2GetEventIndicators(c, z, EVENT_INDICATORS), fmi2OK);
-        int crossed = 0;
+        int crossed = enter;     /* a step event: the FMU saw the zones change */
         for (int i = 0; i < EVENT_INDICATORS; i++) crossed |= (z[i] > 0.0) != (z_before[i] > 0.0);
         if (crossed) event_update(c);
         memcpy(z_before, z, sizeof z);
