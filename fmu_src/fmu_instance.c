@@ -121,7 +121,7 @@ static int is_absolute_path(const char *path)
 #endif
 }
 
-/* Set resource_dir from the resource location. A URI of another scheme (or none) leaves
+/* Set resource_dir from FMI 2.0's resource location (a URI). A URI of another scheme (or none) leaves
  * no resource directory, as relative terrain files then say; a malformed file URI is
  * an error, since a wrongly decoded directory would fail later and less clearly. */
 static int set_resource_dir(Instance *in, const char *uri)
@@ -131,7 +131,7 @@ static int set_resource_dir(Instance *in, const char *uri)
     case RESOURCE_URI_NOT_FILE:
         return 1;
     case RESOURCE_URI_MALFORMED:
-        instance_log(in, STATUS_ERROR, "instantiation: resource location '%s' is not a valid "
+        instance_log(in, STATUS_ERROR, "fmi2Instantiate: resource location '%s' is not a valid "
                      "file URI: each '%%' must be followed by two hex digits (not %%00); "
                      "escape a literal '%%' as %%25", uri);
         return 0;
@@ -382,6 +382,14 @@ static Status set_real_parameter(Instance *in, const char *name, Bound bound, do
     return STATUS_OK;
 }
 
+/* Parameters are fixed: settable before the run starts only. */
+static int parameter_locked(Instance *in, const char *function, const char *name)
+{
+    char what[128];
+    snprintf(what, sizeof what, "%s of parameter %s", function, name);
+    return bad_phase(in, what, BEFORE_START);
+}
+
 static Status set_ground_input(Instance *in, double value)
 {
     if (!isfinite(value)) {
@@ -402,7 +410,7 @@ Status instance_set_reals(Instance *in, const char *function, const uint32_t vr[
         switch (vr[i]) {
 #define REAL_PARAMETER(name, ref, start, unit, bound, description)                         \
         case ref:                                                                            \
-            if (bad_phase(in, "setting parameter " #name, BEFORE_START)) return STATUS_ERROR; \
+            if (parameter_locked(in, function, #name)) return STATUS_ERROR;                  \
             status = set_real_parameter(in, #name, bound, &in->s.sim.p.name, value[i]);      \
             break;
 #define REAL_INPUT(name, ref, start, unit, description) \

@@ -69,12 +69,14 @@ def test_each_fmu_carries_its_own_layer_and_the_shared_core(fmu_path, fmu3_path)
     assert any(n.startswith("binaries/x86_64-linux/") for n in names3)
 
 
+@pytest.mark.slow
 def test_fmi3_rebuild_is_byte_identical(tmp_path):
     first = build_fmu.build(tmp_path / "a.fmu", check=False, fmi_version=3).read_bytes()
     second = build_fmu.build(tmp_path / "b.fmu", check=False, fmi_version=3).read_bytes()
     assert first == second
 
 
+@pytest.mark.slow
 def test_build_script_writes_the_fmi3_fmu(tmp_path):
     out = tmp_path / "cli.fmu"
     result = subprocess.run([sys.executable, str(build_fmu.ROOT / "build_fmu.py"), "--fmi-version", "3",
