@@ -146,3 +146,18 @@ def model_derivatives(model, n):
     dx = np.zeros(n)
     model.getDerivatives(np.ctypeslib.as_ctypes(dx), n)
     return dx
+
+
+@pytest.mark.slow
+def test_unloaded_start_on_an_edge_counts_like_finely_stepped_co_simulation(any_fmu):
+    """start_mode 1 starts at rest exactly on two zone edges (x1 = 0, x2 = 1), where the
+    root finder reports no crossing when the suspension leaves x1 = 0. Undamped on flat
+    ground it springs back past full extension: those top-outs must count too."""
+    values = {"start_mode": 1, "b_RH": 0.0, "b_RL": 0.0, "b_CL": 0.0, "b_CH": 0.0}
+    common = dict(stop_time=3.0, start_values=values, output=[*fmi_runs.COUNTS, "x1"])
+    cs = simulate_fmu(str(any_fmu), fmi_type="CoSimulation", output_interval=1e-3, **common)
+    me = simulate_fmu(str(any_fmu), fmi_type="ModelExchange", relative_tolerance=1e-8, output_interval=1e-3,
+                      **common)
+    assert me["top_outs"][0] == cs["top_outs"][0] == 1          # the start is a top-out
+    assert me["x1"][1] < 0.0 and me["x1"][1:].max() > 0.0        # it leaves the zone and comes back
+    assert [me[name][-1] for name in fmi_runs.COUNTS] == [cs[name][-1] for name in fmi_runs.COUNTS]
