@@ -256,8 +256,9 @@ static int set_resource_path(Instance *in, const char *path)
 }
 
 Instance *instance_new(Interface interface, const char *name, const char *resource,
-                       int resource_is_path, int logging_on, InstanceLogger logger, AllocateZeroed allocate,
-                       Release release_memory, const void *layer_data, size_t layer_size)
+                       int resource_is_path, int logging_on, InstanceLogger logger,
+                       AllocateZeroed allocate, Release release_memory, const void *layer_data,
+                       size_t layer_size)
 {
     if (!allocate || !release_memory) return NULL;
     Instance *in = allocate(1, sizeof(Instance));
@@ -270,8 +271,10 @@ Instance *instance_new(Interface interface, const char *name, const char *resour
     if (in->layer) in->logger = logger;
     for (int i = 0; i < LOG_CATEGORIES; i++) in->log_enabled[i] = logging_on ? 1 : 0;
     in->name = copy_string(in, name ? name : "");
-    const int located = resource_is_path ? set_resource_path(in, resource) : set_resource_dir(in, resource);
-    if (!in->layer || !in->name || !located || set_start_values(in) != STATUS_OK) {
+    /* In this order, so that a message about the resources has a logger and a name. */
+    if (!in->layer || !in->name
+        || !(resource_is_path ? set_resource_path(in, resource) : set_resource_dir(in, resource))
+        || set_start_values(in) != STATUS_OK) {
         instance_free(in);
         return NULL;
     }
