@@ -1,6 +1,8 @@
-"""Shared fixtures: the FMU is built once per test session from the working tree."""
+"""Shared fixtures: the FMU is built once per test session from the working tree, into a
+temporary folder (never the user's build/), and every command the tests run uses it."""
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -12,10 +14,14 @@ sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
 
 
-@pytest.fixture(scope="session")
-def fmu_path() -> Path:
-    """A freshly built and validated FMU at the project's default location."""
-    return build_fmu.build(build_fmu.DEFAULT_OUTPUT)
+@pytest.fixture(scope="session", autouse=True)
+def fmu_path(tmp_path_factory) -> Path:
+    """A freshly built and validated FMU in a temporary folder; commands that name no FMU (in
+    this process and in the ones it starts) find it through $QUARTERBIKE_FMU."""
+    from orchestrator.sim.fmu import FMU_VARIABLE
+    path = build_fmu.build(tmp_path_factory.mktemp("fmu") / "QuarterBike.fmu")
+    os.environ[FMU_VARIABLE] = str(path)
+    return path
 
 
 @pytest.fixture(scope="session")

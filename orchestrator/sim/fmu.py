@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -45,8 +46,13 @@ class FmuNotFound(FileNotFoundError):
     pass
 
 
+FMU_VARIABLE = "QUARTERBIKE_FMU"     # the FMU to use when a command names none
+
+
 def locate_fmu(path: str | Path | None = None, build_if_missing: bool = True) -> Path:
-    """The FMU to use: the given path, or the project's build, built on first use."""
+    """The FMU to use: the given path, else $QUARTERBIKE_FMU, else the project's build, built on
+    first use."""
+    path = path if path is not None else (os.environ.get(FMU_VARIABLE) or None)
     if path is not None:
         path = Path(path)
         if not path.is_file():
