@@ -72,6 +72,20 @@ def format_speeds(speeds) -> str:
     return ", ".join(f"{v:g}" for v in speeds) + " m/s"
 
 
+def weighting_label(w_gf: float, w_rc: float) -> str:
+    """'w0.5-0.5': the weighting's tag in file and column names."""
+    return f"w{w_gf:g}-{w_rc:g}"
+
+
+def _one_decimal(value: float) -> str:
+    return f"{value:.1f}" if round(value, 1) == value else f"{value:g}"
+
+
+def weighting_text(w_gf: float, w_rc: float) -> str:
+    """'[0.5, 0.5]': the weighting as the paper writes it."""
+    return f"[{_one_decimal(w_gf)}, {_one_decimal(w_rc)}]"
+
+
 def ride_name(seed: int, speed: float, speeds) -> str:
     """One simulated ride: 'seed 3', or 'seed 3 at 8 m/s' when speeds are set."""
     return f"seed {seed} at {speed:g} m/s" if speeds else f"seed {seed}"

@@ -147,6 +147,7 @@ def test_report_whose_reports_folder_is_a_file(capsys, tmp_path):
     assert line.startswith(f"error: cannot use '{directory / 'reports'}': File exists")
 
 
+@pytest.mark.slow
 def test_simulate_into_a_full_disk_names_the_output_folder(capsys, tmp_path, monkeypatch, fmu_path):
     monkeypatch.setattr(pd.DataFrame, "to_csv", raising(oserror(errno.ENOSPC)))
     out = tmp_path / "sim"
@@ -265,6 +266,7 @@ duration = 1.0
     (errno.EROFS, False, "Read-only file system"),       # the study folder made read-only
     (errno.ENOSPC, True, "No space left on device"),     # disk full in the middle of a row
 ])
+@pytest.mark.slow
 def test_a_study_whose_writes_fail_loses_nothing_and_resumes(capsys, tmp_path, monkeypatch, fmu_path,
                                                              number, partial, message):
     config = tmp_path / "small.toml"

@@ -25,6 +25,7 @@ def cli(*args, cwd=None):
                           capture_output=True, text=True, timeout=300, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_simulate_writes_scores_traces_figures_and_summary(fmu_path, tmp_path):
     out = tmp_path / "sim"
     result = cli("simulate", "--design", "k1=4.4,b_RL=0.24", "--seeds", "1-3", "--trace-seeds", "2",
@@ -55,6 +56,7 @@ def printed(stdout: str, label: str, unit: str) -> float:
     return float(match.group(1))
 
 
+@pytest.mark.slow
 def test_simulate_reports_the_ride_events_of_every_seed(fmu_path, tmp_path):
     """A tire so soft the rim rides on the ground: the summary says so, from every scored
     seed (one is traced), and agrees with the per-seed table."""
@@ -90,6 +92,7 @@ def test_simulate_reports_the_ride_events_of_every_seed(fmu_path, tmp_path):
         assert printed(stdout, label, unit) == pytest.approx(summary[name], abs=5e-4), name
 
 
+@pytest.mark.slow
 def test_simulate_takes_a_design_from_a_results_csv(fmu_path, tmp_path):
     rows = pd.DataFrame([dict(zip(design.NAMES, design.DEFAULT), score=5.0),
                          dict(zip(design.NAMES, design.parse("k1=4.4")), score=4.0)])
@@ -100,6 +103,7 @@ def test_simulate_takes_a_design_from_a_results_csv(fmu_path, tmp_path):
     assert "k1=4.4 kN/m" in result.stdout
 
 
+@pytest.mark.slow
 def test_simulate_records_an_unstable_design_as_a_result(fmu_path, tmp_path):
     result = cli("simulate", "--design", "k2=1e8", "--seeds", "1", "--trace-seeds", "1",
                  "--trace-interval", "0.01", "--out", tmp_path / "sim", "--fmu", fmu_path)
@@ -114,12 +118,14 @@ def test_simulate_records_an_unstable_design_as_a_result(fmu_path, tmp_path):
     (["--fmu", "/nonexistent/QuarterBike.fmu"], "does not exist"),
     (["--from-csv", "/nonexistent.csv"], "'/nonexistent.csv': No such file or directory"),
 ])
+@pytest.mark.slow
 def test_simulate_bad_input_names_the_problem(tmp_path, args, message):
     result = cli("simulate", "--seeds", "1", "--out", tmp_path, *args)  # a later --seeds wins
     assert result.returncode != 0
     assert message in result.stderr
 
 
+@pytest.mark.slow
 def test_terrain_export_matches_the_generator_and_runs_in_the_fmu(fmu_path, tmp_path):
     out = tmp_path / "seed7.csv"
     result = cli("terrain", "--seed", "7", "--out", out)
@@ -133,6 +139,7 @@ def test_terrain_export_matches_the_generator_and_runs_in_the_fmu(fmu_path, tmp_
     assert run["yg"][-1] == pytest.approx(np.interp(2.0, table["time"], table["y_ground"]), abs=1e-12)
 
 
+@pytest.mark.slow
 def test_simulate_rides_the_terrain_of_its_config_and_flags_override_it(fmu_path, tmp_path):
     from orchestrator.study import config
     from orchestrator.sim.evaluator import Evaluator
@@ -155,6 +162,7 @@ def test_simulate_rides_the_terrain_of_its_config_and_flags_override_it(fmu_path
     assert (pd.read_csv(tmp_path / "paper" / "scores.csv")["ride_comfort"] != scores["ride_comfort"]).all()
 
 
+@pytest.mark.slow
 def test_simulate_with_a_bad_config_is_one_error_line(tmp_path):
     study = tmp_path / "bad.toml"
     study.write_text('[terrain]\nsource = "iso8608"\niso_class = "Q"\n')

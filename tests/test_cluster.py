@@ -19,6 +19,8 @@ from orchestrator.sim import evaluator, outcomes, tasks
 from orchestrator.study import results
 from orchestrator.study.runner import Study
 
+pytestmark = pytest.mark.slow     # whole studies, sanitizers, valgrind, fuzzing, kill loops, Dask
+
 
 def small_config(tmp_path, fmu_path, name, budget=40):
     return config.load(None, {"study.name": name, "study.output_dir": str(tmp_path), "study.budget": budget,

@@ -145,6 +145,7 @@ def _write(path, text):
 
 # --------------------------------------------------------------------------- through the FMU
 
+@pytest.mark.slow
 def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch):
     monkeypatch.setattr(compare, "TELEMETRY_SEEDS", 1)   # trace fewer seeds than are rescored
     settings = EvaluationSettings(seeds=(1, 2))
@@ -206,6 +207,7 @@ def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch)
     assert "comparison.png" in text
 
 
+@pytest.mark.slow
 def test_compare_without_rescoring_still_gives_the_rider_summary(study, tmp_path, fmu_path):
     csv = tmp_path / "bad.csv"
     unphysical = list(design.DEFAULT)
@@ -230,6 +232,7 @@ def test_compare_without_rescoring_still_gives_the_rider_summary(study, tmp_path
     assert (tmp_path / "plain" / "comparison.png").read_bytes()[:8] == PNG_SIGNATURE
 
 
+@pytest.mark.slow
 def test_rescoring_on_the_studys_own_seeds_is_flagged(study, tmp_path, fmu_path):
     result = run_compare([study], tmp_path / "same", rescore_seeds=(3, 4), fmu_path=fmu_path,
                                  workers=1, settings=EvaluationSettings(seeds=(1,)))
@@ -238,6 +241,7 @@ def test_rescoring_on_the_studys_own_seeds_is_flagged(study, tmp_path, fmu_path)
         run_compare([study], tmp_path / "none", rescore_seeds=(), fmu_path=fmu_path)
 
 
+@pytest.mark.slow
 def test_the_studys_own_settings_are_used_by_default(tmp_path, fmu_path):
     heavy = write_runs(tmp_path / "heavy", [("cma", 0.5, 0.5, 0, 3.2, CMA_55)], name="heavy",
                        extra="duration = 2.0\n\n[model]\nm1 = 60.0\n")
@@ -266,6 +270,7 @@ def tunings_file(path, tunings):
     return path
 
 
+@pytest.mark.slow
 def test_every_tuning_is_judged_on_the_settings_seeds(tmp_path, fmu_path, monkeypatch):
     unphysical = design.parse("k1=-1")
     csv = tunings_file(tmp_path / "tunings.csv", {"default": design.DEFAULT, "rim rider": RIM_RIDER,
@@ -317,6 +322,7 @@ def test_every_tuning_is_judged_on_the_settings_seeds(tmp_path, fmu_path, monkey
     assert "Active limits" not in text
 
 
+@pytest.mark.slow
 def test_a_constrained_comparison_names_the_active_limits(tmp_path, fmu_path):
     on_bound = design.parse("k2=46")
     csv = tunings_file(tmp_path / "tunings.csv", {"on the bound": on_bound, "default": design.DEFAULT})

@@ -182,6 +182,7 @@ def test_profiles_are_monotone_fractions(tmp_path):
 
 # --------------------------------------------------------------------------- a study's reports
 
+@pytest.mark.slow
 def test_a_study_with_trials_writes_its_profiles(tmp_path):
     directory = write_study(tmp_path / "trials", random_scores(np.random.default_rng(3)), "trials")
     paths = reports.write_reports(directory)
@@ -242,7 +243,7 @@ def test_pooled_profiles_of_two_studies(tmp_path):
     old = write_study(tmp_path / "old", SMALL, "old")                       # no preset key: paper
     new = write_study(tmp_path / "new", BETTER, "new", preset="tuned")
     notes = []
-    table = compare.comparison_profiles([old, tmp_path / "not_an_input.csv", new], notes)
+    table = comparison.comparison_profiles([old, tmp_path / "not_an_input.csv", new], notes)
     assert list(dict.fromkeys(table["label"])) == ["GPS (paper)", "GPS (tuned)", "CMA (paper)", "CMA (tuned)"]
     assert dict(zip(table["label"], table["source"])) == {"GPS (paper)": "old", "GPS (tuned)": "new",
                                                           "CMA (paper)": "old", "CMA (tuned)": "new"}
@@ -263,15 +264,16 @@ def test_pooled_profiles_of_two_studies(tmp_path):
 
     # Two studies with the same preset are told apart by their names.
     same = write_study(tmp_path / "same", BETTER, "same")
-    table = compare.comparison_profiles([old, same])
+    table = comparison.comparison_profiles([old, same])
     assert set(table["label"]) == {"GPS (old)", "CMA (old)", "GPS (same)", "CMA (same)"}
     # One study (or the same one twice) gives none.
     notes = []
-    assert compare.comparison_profiles([old, old], notes) is None
+    assert comparison.comparison_profiles([old, old], notes) is None
     assert any("given more than once" in n for n in notes)
-    assert compare.comparison_profiles([old]) is None
+    assert comparison.comparison_profiles([old]) is None
 
 
+@pytest.mark.slow
 def test_compare_of_a_paper_and_a_tuned_study_writes_comparison_profiles(tmp_path, fmu_path):
     paper = write_study(tmp_path / "paper_study", SMALL, "p", preset="paper")
     tuned = write_study(tmp_path / "tuned_study", BETTER, "t", preset="tuned")

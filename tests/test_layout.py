@@ -8,7 +8,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parent.parent / "orchestrator"
 
 # Each layer may import from itself and the ones after it in this list, never before.
-LAYERS = ["cli", "reports", "analysis", "study", "sim", "optimizers", "problem"]
+LAYERS = ["cli", "reports", "analysis", "study", "sim", "problem", "optimizers"]
 PROBLEM_MODULES = {"design", "limits", "terrain", "problem", "physics", "files"}
 
 
@@ -85,6 +85,6 @@ def test_layers_import_downwards_only():
 def test_the_graph_sees_the_imports_it_checks():
     """A check that cannot fail is no check: the reports do import the study's results."""
     edges = graph()
-    assert "orchestrator.study.results" in edges["orchestrator.reports.study_results"]
+    assert "orchestrator.study.results" in edges["orchestrator.study.reading"]
     assert "orchestrator.sim.fmu" in edges["orchestrator.sim.evaluator"]
     assert layer("orchestrator.sim.fmu") > layer("orchestrator.reports.figures")

@@ -89,6 +89,7 @@ def write_judged_study(directory, constraints=""):
     return directory
 
 
+@pytest.mark.slow
 def test_reports_judge_the_bests_and_write_the_front(tmp_path):
     directory = write_judged_study(tmp_path / "judged")
     reports.write_reports(directory)
@@ -106,6 +107,7 @@ def test_reports_judge_the_bests_and_write_the_front(tmp_path):
     assert "pareto.png" in summary
 
 
+@pytest.mark.slow
 def test_a_constrained_study_names_the_limits_its_bests_sit_on(tmp_path):
     directory = write_judged_study(tmp_path / "constrained", "\n[constraints]\nsag_percent = [25.0, 30.0]\n")
     reports.write_reports(directory)
@@ -114,6 +116,7 @@ def test_a_constrained_study_names_the_limits_its_bests_sit_on(tmp_path):
     assert "| Active limits |" in (directory / "reports" / "table2.md").read_text()
 
 
+@pytest.mark.slow
 def test_an_unconstrained_study_has_no_active_limits_column_in_markdown(tmp_path):
     directory = write_judged_study(tmp_path / "free")
     reports.write_reports(directory)

@@ -34,6 +34,7 @@ def paper(fmu_path, terrain_dir):
     evaluator.close()
 
 
+@pytest.mark.slow
 def test_stored_paper_study_rows_score_exactly_as_they_were_saved(paper):
     """Rows of a paper study made before plausibility existed (bests, penalized and
     unphysical points among them): the same objectives, penalty and score, bit for bit."""

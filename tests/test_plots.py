@@ -225,6 +225,7 @@ def test_plot_damping_unusual_designs(tmp_path, changes):
     assert_png(out)
 
 
+@pytest.mark.slow
 def test_plot_run_writes_the_three_figures(trace, tmp_path):
     directory = tmp_path / "nested" / "plots"
     open_figures = _pylab_helpers.Gcf.get_num_fig_managers()

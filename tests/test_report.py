@@ -137,6 +137,7 @@ def one_trial_study(tmp_path_factory):
     return directory, paths
 
 
+@pytest.mark.slow
 def test_table1_best_is_the_minimum_score_of_each_run(one_trial_study):
     directory, _ = one_trial_study
     evaluations = pd.read_csv(directory / "evaluations.csv")
@@ -292,6 +293,7 @@ def trials_study(tmp_path_factory):
     return directory, reports.write_reports(directory)
 
 
+@pytest.mark.slow
 def test_trials_show_median_and_interquartile_range(trials_study):
     directory, _ = trials_study
     table = pd.read_csv(directory / "reports" / "table1.csv").set_index("optimizer")
@@ -372,6 +374,7 @@ def test_trials_convergence_uses_the_median(trials_study):
 
 # --------------------------------------------------------------------------- studies in progress
 
+@pytest.mark.slow
 def test_incomplete_study_reports_what_exists(tmp_path):
     scores = {key: value for key, value in RANDOM_SCORES.items() if key[1] != W01}
     finished = {run_id("ccd", W10, 0), run_id("gps", W10, 0), run_id("ccd", W55, 0)}

@@ -27,6 +27,7 @@ def evaluator(fmu_path, terrain_dir):
     ev.close()
 
 
+@pytest.mark.slow
 def test_default_design_scores_as_the_design_brief_reports(evaluator):
     """design.md: GF about 0.09 and RC about 8.4 m/s^2 at the default design over seeds 1..20.
     Those come from an independent implementation of the same model and terrain, so the
@@ -55,6 +56,7 @@ def test_two_evaluations_are_bit_identical(evaluator):
     assert a.penalty > 0   # b_RL = 0.24 gives zeta 0.22 > 0.2; check the penalty is applied consistently
 
 
+@pytest.mark.slow
 def test_another_process_gives_the_same_numbers(evaluator, fmu_path, terrain_dir):
     x = design.parse("k1=5,k2=30,b_CH=0.6")
     here = evaluator.evaluate(x)
@@ -83,6 +85,7 @@ def test_solver_failure_is_plus_inf_with_reason_in_bounded_time(fmu_path, terrai
     assert "seed 1" in point.reason and "max_steps" in point.reason
 
 
+@pytest.mark.slow
 def test_pathological_design_fails_cleanly_with_default_settings(evaluator):
     """A nearly rigid tire (1e8 kN/m) needs more steps than max_steps allows: a recorded
     failure, in bounded time (max_steps bounds the work of every run)."""
@@ -93,6 +96,7 @@ def test_pathological_design_fails_cleanly_with_default_settings(evaluator):
     assert "stopped at t" in point.reason and "max_steps" in point.reason
 
 
+@pytest.mark.slow
 def test_table_decimation_changes_scores_by_less_than_a_thousandth(fmu_path, tmp_path):
     """The FMU gets the terrain at 1 ms; the full 0.1 ms profile gives the same scores."""
     base = EvaluationSettings(seeds=(1, 2, 3, 4))

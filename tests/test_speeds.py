@@ -78,6 +78,7 @@ def test_the_default_config_sets_no_speeds():
     assert results.evaluation_columns(settings.speeds) == results.EVALUATION_COLUMNS
 
 
+@pytest.mark.slow
 def test_the_default_evaluator_scores_the_stored_paper_rows_exactly(fmu_path, terrain_dir):
     evaluator = Evaluator(EvaluationSettings(), terrain_dir, fmu_path)
     try:
@@ -157,12 +158,14 @@ def speeds_study(fmu_path, tmp_path_factory):
     return make_study(tmp_path_factory.mktemp("speeds"), fmu_path, "speeds", SPEEDS)
 
 
+@pytest.mark.slow
 def test_a_study_without_speeds_keeps_the_papers_header(fmu_path, tmp_path):
     directory = make_study(tmp_path, fmu_path, "plain", ())
     header = (directory / "evaluations.csv").read_text().splitlines()[0]
     assert tuple(header.split(",")) == results.EVALUATION_COLUMNS
 
 
+@pytest.mark.slow
 def test_a_study_with_speeds_writes_each_speeds_means(speeds_study):
     evaluations = pd.read_csv(speeds_study / "evaluations.csv")
     assert list(evaluations.columns) == list(results.evaluation_columns(SPEEDS))
@@ -175,6 +178,7 @@ def test_a_study_with_speeds_writes_each_speeds_means(speeds_study):
     assert "Riding speeds: 3, 5 m/s" in (speeds_study / "reports" / "summary.md").read_text()
 
 
+@pytest.mark.slow
 def test_a_study_with_speeds_resumes_to_the_same_rows(speeds_study, tmp_path):
     directory = tmp_path / "resumed"
     shutil.copytree(speeds_study, directory)
@@ -187,6 +191,7 @@ def test_a_study_with_speeds_resumes_to_the_same_rows(speeds_study, tmp_path):
     assert resumed.equals(whole)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("without_fingerprint", [False, True])
 def test_a_study_resumed_with_other_speeds_is_refused(speeds_study, tmp_path, without_fingerprint):
     directory = tmp_path / "edited"
@@ -202,6 +207,7 @@ def test_a_study_resumed_with_other_speeds_is_refused(speeds_study, tmp_path, wi
     assert expected in result.stderr
 
 
+@pytest.mark.slow
 def test_compare_rescores_at_the_studys_speeds(speeds_study, fmu_path, terrain_dir, tmp_path):
     compared = run_compare([speeds_study], tmp_path / "compare", rescore_seeds=(7,), fmu_path=fmu_path,
                                    workers=1)

@@ -15,6 +15,8 @@ import pytest
 from orchestrator.study import results
 from orchestrator import design
 
+pytestmark = pytest.mark.slow     # whole studies, sanitizers, valgrind, fuzzing, kill loops, Dask
+
 SMALL = """
 [study]
 name = "{name}"

@@ -28,6 +28,8 @@ from orchestrator.sim.workers import GuardedPool
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 from faults import wait_for_rows, workers_of  # noqa: E402  (the long version's helpers)
 
+pytestmark = pytest.mark.slow     # whole studies, sanitizers, valgrind, fuzzing, kill loops, Dask
+
 # Small enough to be quick, long enough (450 calls) for kills to land mid-study.
 FAULTS = """
 [study]

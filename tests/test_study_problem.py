@@ -19,6 +19,8 @@ from orchestrator import cli
 from orchestrator.study import config
 from orchestrator.study.folder import StudyFolder, find_study
 
+pytestmark = pytest.mark.slow     # whole studies, sanitizers, valgrind, fuzzing, kill loops, Dask
+
 TINY = """
 [study]
 name = "{name}"

@@ -250,6 +250,7 @@ def cli(*args):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_simulate_writes_the_telemetry_sheet_against_a_measured_ride(fmu_path, tmp_path):
     time = np.arange(0, 2.0, 0.005)
     ride = pd.DataFrame({"time": time, "travel": 30 + 20 * np.sin(2 * np.pi * 1.5 * time)})
@@ -271,6 +272,7 @@ def test_simulate_writes_the_telemetry_sheet_against_a_measured_ride(fmu_path, t
     assert measured["time_percent"].sum() == pytest.approx(100)
 
 
+@pytest.mark.slow
 def test_simulate_refuses_a_bad_measured_file_before_simulating(tmp_path):
     (tmp_path / "ride.csv").write_text("time,travel\n0,10\n0,11\n")
     result = cli("simulate", "--seeds", "1", "--telemetry-file", tmp_path / "ride.csv", "--out", tmp_path / "sim")

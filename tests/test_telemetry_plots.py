@@ -88,6 +88,7 @@ def measured() -> Telemetry:
 
 # --------------------------------------------------------------------------- the sheet
 
+@pytest.mark.slow
 def test_the_sheet_is_a_deterministic_png(simulated, tmp_path):
     first = telemetry_sheet.plot_telemetry(simulated, tmp_path / "a" / "telemetry.png")
     second = telemetry_sheet.plot_telemetry(simulated, tmp_path / "telemetry_again.png")

@@ -369,6 +369,7 @@ def test_example_trail_profile_fits_twenty_seeds_at_distinct_offsets(monkeypatch
 
 # ---------------------------------------------------------------------------- a study on it
 
+@pytest.mark.slow
 def test_run_rides_the_configured_terrain(capsys, tmp_path, fmu_path):
     small = config.load(None, {"study.name": "small", "study.output_dir": str(tmp_path / "results"),
                                "study.budget": 4, "study.optimizers": ["gps"], "study.weightings": [[0.5, 0.5]],

@@ -1,25 +1,14 @@
 """Tunings from saved results side by side, optionally re-scored on fresh terrain seeds.
 
-An input is either a study directory (``results/<study>/``: the best run of each weighting
-from its runs.csv, or every run) or a CSV file with the eight design columns (one tuning
-per row: a study's runs.csv, evaluations.csv or reports/table2.csv, or a hand-written
-file). :func:`run_compare` puts the tunings in one table with what a rider reads off them
-(sag, static tire compression, damping ratios, the ride events of its runs), judges each
-by the plausibility rules (and, in a constrained study, names the limits it sits on) and,
-given ``rescore_seeds``, scores each of them on terrain seeds the optimizers never saw: a
-tuning whose score rises markedly there was fitted to the study's seeds rather than to
-rough ground in general.
-
-It writes ``comparison.csv``, ``comparison.md``, ``comparison.png`` and, from a trace of each
-tuning on the scoring seeds (the rescoring seeds, else the first seed of the settings),
-``comparison_telemetry.png`` with their travel and velocity histograms and damper-zone
-shares overlaid; :func:`format_comparison` gives the same tables for a terminal. When two or
-more inputs are study directories with an evaluations.csv it also writes
-``comparison_profiles.csv`` and ``comparison_profiles.png``: the data profiles
-(reports/profiles.py) of every run of those studies pooled, over the weightings they share,
-each weighting's best score f_L taken over all of them, one curve per optimizer and study
-labelled "<optimizer> (<hyper-parameter preset>)", or "<optimizer> (<study name>)" when two
-studies have the same preset (:func:`comparison_profiles`).
+The inputs are study folders and design CSV files (analysis/tunings.py reads them).
+:func:`compare_tunings` puts the tunings in one table with what a rider reads off them (sag,
+static tire compression, damping ratios, the ride events of its rides), judges each by the
+plausibility rules (and, in a constrained study, names the limits it sits on) and, given
+``rescore_seeds``, scores each of them on terrain seeds the optimizers never saw: a tuning
+whose score rises markedly there was fitted to the study's seeds rather than to rough ground
+in general. It also traces each tuning for its telemetry. reports/comparison.py writes the
+result (comparison.csv, .md, .png, comparison_telemetry.png and, for two or more studies,
+their data profiles).
 """
 from __future__ import annotations
 
@@ -33,15 +22,13 @@ import pandas as pd
 
 from .. import design, limits
 from ..problem import EvaluationSettings, TuningProblem, format_seed_list, format_speeds
-from ..reports import profiles as data_profiles
-from ..reports.study_results import load_study
 from ..study.folder import StudyFolder
 from . import rider, telemetry
 from .telemetry import Telemetry
 from .tunings import TUNING_COLUMNS, load_tunings, study_name
 
 __all__ = ["CompareResult", "TUNING_COLUMNS", "RIDER_COLUMNS", "PLAUSIBILITY_COLUMNS", "ACTIVE_LIMITS_COLUMN",
-           "RESCORE_COLUMNS", "compare_tunings", "comparison_profiles", "load_tunings"]
+           "RESCORE_COLUMNS", "compare_tunings", "load_tunings"]
 
 RIDER_COLUMNS = ["sag_percent", "tire_compression_percent", "zeta_RH", "zeta_RL", "zeta_CL", "zeta_CH",
                  "rim_strikes", "rim_time", "bottom_outs", "airborne_time"]
@@ -66,6 +53,7 @@ class CompareResult:
     telemetry: dict[str, Telemetry] = field(default_factory=dict)   # label -> over telemetry_seeds
     telemetry_seeds: tuple[int, ...] = ()    # the first TELEMETRY_SEEDS rescoring seeds, else the first seed
     profiles: pd.DataFrame | None = None     # comparison_profiles.csv, None when not written
+    inputs: list = field(default_factory=list)   # the study folders and CSV files compared
 
     @property
     def constrained(self) -> bool:
@@ -188,8 +176,8 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
                     problem: TuningProblem | None = None) -> CompareResult:
     """Compare the tunings of ``inputs`` and write comparison.csv/.md/.png and
     comparison_telemetry.png into ``out_dir``; when two or more inputs are study directories
-    (with an evaluations.csv), also comparison_profiles.csv/.png, their runs' data profiles
-    (:func:`comparison_profiles`, ``CompareResult.profiles``).
+    (with an evaluations.csv), write_comparison adds comparison_profiles.csv/.png, their runs'
+    data profiles (reports/comparison.py, ``CompareResult.profiles``).
 
     Every tuning gets its rider summary (sag and static tire compression from the FMU's
     static equilibrium, damping ratios) and is evaluated on the judging seeds
@@ -277,7 +265,6 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
 
     notes += _study_notes(inputs, settings, rescore_seeds)
     notes += _judgement_notes(scoring, study, given, rescore_seeds is not None)
-    profiles = comparison_profiles(inputs, notes)
     failed = [f"{label} ({point.reason})" for label, point in zip(table["label"], judged)
               if point.failed and not point.reason.startswith("unphysical")]
     if failed:
@@ -290,51 +277,5 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
     if untraced:
         notes.append(f"no telemetry (unphysical design, or every run failed on seeds "
                      f"{format_seed_list(traced_seeds)}) for: " + ", ".join(untraced))
-    return CompareResult(table, [], out_dir, rescore_seeds, scoring, notes, telemetries, traced_seeds, profiles)
-
-
-# --------------------------------------------------------------------------- data profiles
-
-def comparison_profiles(inputs, notes: list[str] | None = None) -> pd.DataFrame | None:
-    """The data profiles (reports/profiles.py) of every run of the study directories among
-    ``inputs``, pooled over the weightings they all have, f0 and f_L per weighting over all
-    of them; labelled "<optimizer> (<preset>)", the preset being ``[optimizers]
-    hyperparameters`` of the study's config.toml ("paper" when it has none), or "<optimizer>
-    (<study name>)" for a study whose preset another shares. The column ``source`` names the
-    study. None (with a note) when fewer than two of the inputs are studies with an
-    evaluations.csv."""
-    notes = notes if notes is not None else []
-    if isinstance(inputs, (str, os.PathLike)):
-        inputs = [inputs]
-    directories, seen = [], set()
-    for item in inputs:
-        path = Path(item)
-        if not path.is_dir():
-            continue
-        if path.resolve() in seen:
-            notes.append(f"data profiles: study {study_name(path)} is given more than once; its runs "
-                         "are counted once")
-            continue
-        seen.add(path.resolve())
-        directories.append(path)
-    if len(directories) < 2:
-        return None
-    studies = []
-    for directory in directories:
-        try:
-            studies.append(load_study(directory))
-        except (FileNotFoundError, ValueError) as error:
-            notes.append(f"data profiles: study {study_name(directory)} is left out ({error})")
-    if len(studies) < 2:
-        notes.append("data profiles: fewer than two of the studies have an evaluations.csv; "
-                     "comparison_profiles.csv and .png are not written")
-        return None
-    pooled = data_profiles.pooled_evaluations(studies, notes)
-    profiles, solves = data_profiles.profiles_of(pooled, notes=notes)
-    if profiles.empty:
-        notes.append("data profiles: the studies share no weighting with a known start score; "
-                     "comparison_profiles.csv and .png are not written")
-        return None
-    source = dict(zip(pooled["label"], pooled["source"]))
-    profiles.insert(profiles.columns.get_loc("label") + 1, "source", profiles["label"].map(source))
-    return profiles
+    return CompareResult(table, [], out_dir, rescore_seeds, scoring, notes, telemetries, traced_seeds,
+                         inputs=inputs)

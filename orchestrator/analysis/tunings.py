@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 
 from .. import design
-from ..reports.formatting import weighting_text
-from ..reports.study_results import OPTIMIZER_ORDER, load_study
+from ..problem import weighting_text
+from ..study.reading import OPTIMIZER_ORDER, load_study
 from ..study.folder import StudyFolder
 
 TUNING_COLUMNS = ["label", "source", "run_id", "optimizer", "w_gf", "w_rc", "saved_score",

@@ -1,6 +1,5 @@
 """A study's reports (Tables 1 and 2, figures, summary.md), regenerated from its CSV files.
 
-- study_results: reading a study directory into a StudyResults (the best of every run);
 - statistics: quantiles, Holm's correction and the rank-based tests of Table 1;
 - tables: Tables 1 and 2, as frames and as Markdown;
 - figures: convergence, final scores, data profiles and the best designs' run figures;
@@ -13,7 +12,7 @@ from .figures import convergence_histories
 from .profiles import TAUS, data_profiles, hyperparameter_preset, labelled, solve_calls
 from .formatting import display_name, markdown_table, weighting_label, weighting_text
 from .statistics import ALPHA, holm, quantile
-from .study_results import OPTIMIZER_ORDER, NotAStudyError, StudyResults, load_study, run_bests
+from ..study.reading import OPTIMIZER_ORDER, NotAStudyError, StudyResults, load_study, run_bests
 from .tables import TABLE2_PARAMETER_COLUMNS, Table1, table1, table2
 from .writer import write_reports
 

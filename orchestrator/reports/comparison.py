@@ -4,6 +4,7 @@ from a CompareResult (analysis/compare.py)."""
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,9 @@ import pandas as pd
 
 from .. import design, limits
 from ..analysis.compare import ACTIVE_LIMITS_COLUMN, EVENT_COLUMNS, CompareResult
+from ..analysis.tunings import study_name
+from ..study.reading import load_study
+from . import profiles as data_profiles
 from ..files import naming
 from ..problem import format_seed_list
 from . import style
@@ -21,7 +25,9 @@ from .telemetry_sheet import plot_telemetry_overlay
 
 
 def write_comparison(result: CompareResult) -> None:
-    """Every file of the comparison into result.out_dir (their paths appended to result.paths)."""
+    """Every file of the comparison into result.out_dir (their paths appended to result.paths),
+    with the data profiles of the studies compared when there are two or more."""
+    result.profiles = comparison_profiles(result.inputs, result.notes)
     with naming(result.out_dir):    # pandas' and matplotlib's failed writes name no file
         _write_outputs(result)
 
@@ -317,3 +323,50 @@ def plot_comparison(result: CompareResult, path) -> Path:
     finally:
         fig.clear()
     return path
+
+
+# --------------------------------------------------------------------------- data profiles
+
+def comparison_profiles(inputs, notes: list[str] | None = None) -> pd.DataFrame | None:
+    """The data profiles (reports/profiles.py) of every run of the study directories among
+    ``inputs``, pooled over the weightings they all have, f0 and f_L per weighting over all
+    of them; labelled "<optimizer> (<preset>)", the preset being ``[optimizers]
+    hyperparameters`` of the study's config.toml ("paper" when it has none), or "<optimizer>
+    (<study name>)" for a study whose preset another shares. The column ``source`` names the
+    study. None (with a note) when fewer than two of the inputs are studies with an
+    evaluations.csv."""
+    notes = notes if notes is not None else []
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]
+    directories, seen = [], set()
+    for item in inputs:
+        path = Path(item)
+        if not path.is_dir():
+            continue
+        if path.resolve() in seen:
+            notes.append(f"data profiles: study {study_name(path)} is given more than once; its runs "
+                         "are counted once")
+            continue
+        seen.add(path.resolve())
+        directories.append(path)
+    if len(directories) < 2:
+        return None
+    studies = []
+    for directory in directories:
+        try:
+            studies.append(load_study(directory))
+        except (FileNotFoundError, ValueError) as error:
+            notes.append(f"data profiles: study {study_name(directory)} is left out ({error})")
+    if len(studies) < 2:
+        notes.append("data profiles: fewer than two of the studies have an evaluations.csv; "
+                     "comparison_profiles.csv and .png are not written")
+        return None
+    pooled = data_profiles.pooled_evaluations(studies, notes)
+    profiles, solves = data_profiles.profiles_of(pooled, notes=notes)
+    if profiles.empty:
+        notes.append("data profiles: the studies share no weighting with a known start score; "
+                     "comparison_profiles.csv and .png are not written")
+        return None
+    source = dict(zip(pooled["label"], pooled["source"]))
+    profiles.insert(profiles.columns.get_loc("label") + 1, "source", profiles["label"].map(source))
+    return profiles

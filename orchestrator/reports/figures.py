@@ -21,7 +21,7 @@ from . import run_figures, style
 from .telemetry_sheet import write_sheet
 from .formatting import display_name, weighting_label, weighting_text
 from .statistics import quantile
-from .study_results import StudyResults, cell_runs
+from ..study.reading import StudyResults, cell_runs
 from .tables import TABLE2_PARAMETER_COLUMNS, Table1
 
 
@@ -150,7 +150,7 @@ def profile_styles(profiles: pd.DataFrame) -> dict[str, dict]:
     final-score figures (the palette of orchestrator.plots in the optimizers' order), and,
     when labels add something to the optimizer's name ("CMA (tuned)"), one line style per
     such addition."""
-    from .study_results import ordered_optimizers
+    from ..study.reading import ordered_optimizers
     pairs = list(dict.fromkeys(zip(profiles["label"], profiles["optimizer"].astype(str))))
     colours = style.optimizer_colours(ordered_optimizers(o for _, o in pairs))
     suffixes = list(dict.fromkeys(label.removeprefix(display_name(o)) for label, o in pairs))

@@ -4,22 +4,10 @@ from __future__ import annotations
 
 import math
 
+from ..problem import weighting_label, weighting_text  # noqa: F401 (the reports' names for them)
+
 DISPLAY_NAMES = {"ccd": "CCD", "gps": "GPS", "nms": "NMS", "asa": "ASA", "cma": "CMA",
                  "pso": "PSO", "firefly": "Firefly"}
-
-
-def weighting_label(w_gf: float, w_rc: float) -> str:
-    """'w0.5-0.5': the weighting's tag in file and column names."""
-    return f"w{w_gf:g}-{w_rc:g}"
-
-
-def _one_decimal(value: float) -> str:
-    return f"{value:.1f}" if round(value, 1) == value else f"{value:g}"
-
-
-def weighting_text(w_gf: float, w_rc: float) -> str:
-    """'[0.5, 0.5]': the weighting as the paper writes it."""
-    return f"[{_one_decimal(w_gf)}, {_one_decimal(w_rc)}]"
 
 
 def display_name(optimizer: str) -> str:

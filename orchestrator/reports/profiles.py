@@ -47,7 +47,7 @@ import pandas as pd
 
 from .. import design
 from .formatting import display_name, weighting_text
-from .study_results import StudyResults, ordered_optimizers, weightings_of
+from ..study.reading import StudyResults, ordered_optimizers, weightings_of
 
 TAUS = (1e-1, 1e-3)
 N_PARAMETERS = len(design.NAMES)            # n = 8: one simplex gradient is n + 1 = 9 calls

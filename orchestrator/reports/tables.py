@@ -13,7 +13,7 @@ from .. import design
 from .formatting import (bound_text, bullets, display_name, markdown_table, p_text, score_text,
                          weighting_label, weighting_text)
 from .statistics import ALPHA, PairTest, kruskal_wallis, quantile, rank_data, smallest_p_trials, versus_best
-from .study_results import bests_of, cell_runs, ordered_optimizers, weightings_of
+from ..study.reading import bests_of, cell_runs, ordered_optimizers, weightings_of
 
 UNITS = {p.name: p.unit for p in design.PARAMETERS}
 

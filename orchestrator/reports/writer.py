@@ -38,7 +38,7 @@ from ..files import naming
 from .figures import (convergence_figures, data_profiles_figure_of_study, final_scores_figure, pareto_figure,
                       trace_figures)
 from .formatting import bullets, display_name, markdown_table, score_text, weighting_text
-from .study_results import StudyResults, config_value, load_study
+from ..study.reading import StudyResults, config_value, load_study
 from .pareto import pareto_front
 from .profiles import TAUS, study_profiles
 from .tables import Table1, table1, table2, table2_markdown

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from .. import design, limits
 from ..files import naming
+from ..problem import weighting_label
 from ..sim.outcomes import PointResult
 
 # What a point did and whether a rider could fit it (docs/constraints.md).
@@ -221,7 +222,7 @@ def canonical_evaluations(rows: list[dict], run_order: list[str]) -> list[dict]:
 
 def best_tag(weights) -> str:
     """'best_w0.5-0.5': the stem of a weighting's best-design files."""
-    return f"best_w{weights[0]:g}-{weights[1]:g}"
+    return f"best_{weighting_label(*weights)}"
 
 
 def write_best_trace(traces_dir: Path, weights, seed: int, trace, static: dict | None) -> None:

@@ -15,6 +15,7 @@ from fmpy.validation import validate_fmu
 import build_fmu
 
 
+@pytest.mark.slow
 def test_fmpy_validation_passes(fmu_path):
     assert validate_fmu(str(fmu_path)) == []
 
@@ -47,12 +48,14 @@ def test_fmu_carries_sources_resources_and_binary(fmu_path):
     assert any(n.startswith("binaries/") for n in names)
 
 
+@pytest.mark.slow
 def test_rebuilding_is_idempotent(tmp_path):
     first = build_fmu.build(tmp_path / "a.fmu", check=False).read_bytes()
     second = build_fmu.build(tmp_path / "b.fmu", check=False).read_bytes()
     assert first == second
 
 
+@pytest.mark.slow
 def test_sources_compile_on_their_own_with_fmpy(fmu_path, tmp_path):
     """What a user on another platform does: strip the binary, let `fmpy compile` rebuild it."""
     source_only = tmp_path / "source_only.fmu"

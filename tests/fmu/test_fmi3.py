@@ -24,6 +24,7 @@ def tables(tmp_path_factory):
     return fmi_runs.terrain_tables(tmp_path_factory.mktemp("fmi3_terrain"))
 
 
+@pytest.mark.slow
 def test_both_fmus_pass_fmpy_validation_and_the_schema(fmu_path, fmu3_path):
     for path, version in ((fmu_path, "2.0"), (fmu3_path, "3.0")):
         assert validate_fmu(str(path)) == []

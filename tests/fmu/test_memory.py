@@ -11,6 +11,8 @@ import pytest
 
 import build_fmu
 
+pytestmark = pytest.mark.slow     # whole studies, sanitizers, valgrind, fuzzing, kill loops, Dask
+
 HARNESSES = {2: build_fmu.ROOT / "tests" / "fmu" / "fmi_harness.c",
              3: build_fmu.ROOT / "tests" / "fmu" / "fmi3_harness.c"}
 VERSIONS = sorted(HARNESSES)

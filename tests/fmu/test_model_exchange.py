@@ -63,6 +63,7 @@ def test_model_exchange_at_rest_on_flat_ground_stays_in_equilibrium(any_fmu):
     assert -1.0 < result["x1"][0] < 0.0 and 0.0 < result["x2"][0] < 1.0
 
 
+@pytest.mark.slow
 def test_model_exchange_follows_the_y_ground_input_like_co_simulation(any_fmu):
     """A smooth bump fed through the input: both interfaces shake the frame alike."""
     t = np.linspace(0.0, 2.0, 2001)

@@ -20,6 +20,7 @@ def run_sampled(inst, t_end, interval, names, **start):
     return np.array(rows)
 
 
+@pytest.mark.slow
 def test_trajectories_and_objectives_match_scipy_reference(instance, terrain_csv):
     path, time, height = terrain_csv
     t_end, interval = 3.0, 0.01

@@ -182,6 +182,7 @@ def german_locale(tmp_path_factory):
     return str(directory), "de_DE.UTF-8"
 
 
+@pytest.mark.slow
 def test_numbers_parse_the_same_under_a_german_host_locale(fmu_path, tmp_path, german_locale):
     locpath, name = german_locale
     table = tmp_path / "terrain.csv"

@@ -6,6 +6,8 @@ import pytest
 
 from . import run_fuzz
 
+pytestmark = pytest.mark.slow     # whole studies, sanitizers, valgrind, fuzzing, kill loops, Dask
+
 TARGETS = run_fuzz.targets()
 RUNS = 20000  # mutated inputs per target: a fixed count and seed, so the test is repeatable
 
