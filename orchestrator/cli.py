@@ -1,4 +1,4 @@
-"""Command line: python -m orchestrator {run, report, compare, simulate, terrain} ..."""
+"""Command line: python -m orchestrator {run, report, compare, simulate, terrain, ssp} ..."""
 from __future__ import annotations
 
 import argparse
@@ -249,6 +249,45 @@ def command_compare(args) -> int:
     return 0
 
 
+def command_ssp(args) -> int:
+    from .reports import ssp
+    if args.study is None and args.designs is None:
+        raise ValueError("give a study folder (its Table 2's bests and start design) or --designs F.csv")
+    export = ssp.csv_export(args.designs, args.study) if args.designs else ssp.study_export(args.study)
+    fmu = _ssp_fmu(args.fmu, args.fmi_version)
+    out = ssp.write_ssp(export, fmu, args.out)
+    print(ssp.summary(export, out, fmu))
+    return 0
+
+
+def _ssp_fmu(path: str | None, fmi_version: int | None) -> Path:
+    """The FMU to pack: --fmu, else the one the commands use (FMI 2.0), else for
+    --fmi-version 3 build/QuarterBike-fmi3.fmu, built when missing; its version checked."""
+    from .reports import ssp
+    from .sim.fmu import locate_fmu
+    if path is None and fmi_version == 3:
+        fmu = _fmi3_fmu()
+    else:
+        fmu = locate_fmu(path)
+    found = ssp.read_interface(fmu).fmi_version
+    if fmi_version is not None and not found.startswith(f"{fmi_version}."):
+        raise ValueError(f"--fmi-version {fmi_version}: the FMU '{fmu}' is FMI {found}")
+    return fmu
+
+
+def _fmi3_fmu() -> Path:
+    from .sim.fmu import PROJECT_ROOT
+    sys.path.insert(0, str(PROJECT_ROOT))
+    import build_fmu
+    if not build_fmu.DEFAULT_OUTPUT_FMI3.is_file():
+        print(f"building {build_fmu.DEFAULT_OUTPUT_FMI3} (first use) ...", file=sys.stderr)
+        try:
+            build_fmu.build(fmi_version=3)
+        except build_fmu.BuildError as error:
+            raise ValueError(f"building the FMI 3.0 FMU failed: {error}") from None
+    return build_fmu.DEFAULT_OUTPUT_FMI3
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineErrorParser(prog="python -m orchestrator",
                                 description="Tune a quarter-bike suspension by simulation.")
@@ -339,6 +378,18 @@ def build_parser() -> argparse.ArgumentParser:
     ter.add_argument("--full-resolution", action="store_true",
                      help="every 0.1 ms sample instead of the 1 ms table the FMU is given")
     ter.set_defaults(handler=command_terrain)
+
+    ssp_ = commands.add_parser("ssp", help="an SSP 1.0 archive of a study's tunings (docs/ssp.md)")
+    ssp_.add_argument("study", nargs="?", help="the study folder: a parameter set per weighting's best "
+                                               "(Table 2) and one for its start design")
+    ssp_.add_argument("--designs", metavar="CSV", help="every row of a design CSV instead, each a parameter "
+                                                       "set named from its label or run_id column (on the "
+                                                       "study's problem if a study is given or holds the file)")
+    ssp_.add_argument("--out", required=True, help="the archive to write, e.g. tunings.ssp")
+    ssp_.add_argument("--fmi-version", type=int, choices=(2, 3),
+                      help="pack the FMI 3.0 FMU (build/QuarterBike-fmi3.fmu, built if missing); default 2")
+    ssp_.add_argument("--fmu", help="FMU to pack (default: build/QuarterBike.fmu, built if missing)")
+    ssp_.set_defaults(handler=command_ssp)
     return parser
 
 

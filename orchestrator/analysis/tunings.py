@@ -113,9 +113,10 @@ def _first(table: pd.DataFrame, names) -> pd.Series:
     return pd.Series(math.nan, index=table.index)
 
 
-def read_design_csv(path: Path) -> pd.DataFrame:
+def read_design_csv(path: Path, keep: tuple[str, ...] = ()) -> pd.DataFrame:
     """The tunings of a design CSV, one per row, in TUNING_COLUMNS; the design values read
-    back exactly as written (repr round trip), so a study's design scores as it did."""
+    back exactly as written (repr round trip), so a study's design scores as it did. The
+    columns named in keep follow, as the file has them (empty where it has none)."""
     path = Path(path)
     try:
         table = pd.read_csv(path, float_precision="round_trip")
@@ -159,7 +160,9 @@ def read_design_csv(path: Path) -> pd.DataFrame:
     })
     for name in design.NAMES:
         out[name] = values[name].to_numpy(dtype=float)
-    return out[TUNING_COLUMNS]
+    for name in keep:
+        out[name] = table[name] if name in table.columns else ""
+    return out[TUNING_COLUMNS + list(keep)]
 
 
 def load_tunings(inputs, all_runs: bool = False) -> pd.DataFrame:
