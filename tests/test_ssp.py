@@ -225,3 +225,11 @@ def test_errors_are_one_line(study, tmp_path, capsys, fmu3_path):
     assert "is FMI 3.0" in one_error_line(capsys, "ssp", study, "--fmu", fmu3_path, "--fmi-version", "2",
                                           "--out", tmp_path / "x.ssp")
     assert "--designs" in one_error_line(capsys, "ssp", "--out", tmp_path / "x.ssp")
+
+
+def test_a_verdict_never_passes_an_unjudged_or_implausible_design_for_plausible():
+    assert ssp.verdict_of(False, "time on the rim 84 %")[1] == "IMPLAUSIBLE: time on the rim 84 %"
+    assert ssp.verdict_of("False", "")[0] is False
+    assert ssp.verdict_of(float("nan"), "")[0] is None
+    assert ssp.verdict_of("", "")[1].startswith("not judged")
+    assert ssp.verdict_of(True, "", "sag 25 %") == (True, "plausible; on the [constraints] limits sag 25 %")
