@@ -26,7 +26,7 @@ from ..problem import START_MODES, EvaluationSettings, TuningProblem, format_see
 from ..study import config as study_config
 from ..study.folder import StudyFolder, find_study
 from .formatting import weighting_label, weighting_text
-from .study_results import NotAStudyError, load_study
+from ..study.reading import NotAStudyError, load_study
 
 COMPONENT = "QuarterBike"
 FMU_ENTRY = f"resources/{COMPONENT}.fmu"
