@@ -67,6 +67,12 @@ class Telemetry:
     # False for a measured travel record: airtimes is then empty because nothing is known,
     # not because the wheel never left the ground. Sag and natural frequencies are NaN there.
     has_airtime: bool = True
+    # Rim on the ground (x2 <= 0): its total time over the traces (s, time-weighted like the
+    # airtimes) and the number of rim strikes (entries into it). NaN and 0 for a measured
+    # record, which knows nothing of the tire (has_airtime False).
+    rim_time: float = 0.0
+    rim_strikes: int = 0
+    traced_time: float = math.nan      # s, the time the records stand for
 
 
 @dataclass
@@ -237,10 +243,25 @@ def analyse(traces: list[pd.DataFrame], x, model, label: str,
     records = [_simulated_record(trace) for trace in traces]
     airtimes = np.concatenate([spell_durations(t["gap"].to_numpy() > 0.0, r.weight)
                                for t, r in zip(traces, records)])
+    rim_time, rim_strikes = rim_contact(traces, records)
     if sag_percent is None:
         sag_percent = float(records[0].travel[0])
     return _telemetry(records, label, crossovers_of(x), sag_percent, airtimes, True,
-                      natural_frequencies(x, model.m1, model.m2))
+                      natural_frequencies(x, model.m1, model.m2), rim_time, rim_strikes)
+
+
+def rim_contact(traces: list[pd.DataFrame], records: list[_Record]) -> tuple[float, int]:
+    """Time with the rim on the ground (x2 <= 0; s, each sample weighted by the time it
+    stands for, as the airtimes are) and rim strikes (entries into it) over the traces. A
+    trace without x2 counts neither."""
+    time, strikes = 0.0, 0
+    for trace, record in zip(traces, records):
+        if "x2" not in trace:
+            continue
+        on_rim = trace["x2"].to_numpy(dtype=float) <= 0.0
+        time += float(record.weight[on_rim].sum())
+        strikes += count_entries(on_rim)
+    return time, strikes
 
 
 def _simulated_record(trace: pd.DataFrame) -> _Record:
@@ -264,25 +285,29 @@ def analyse_measured(frame: pd.DataFrame, stroke_m: float, crossovers: tuple[flo
     velocity = -np.gradient(travel / 100.0 * stroke_m, time)
     record = _Record(time, travel, velocity, sample_durations(time), travel >= 100.0)
     return _telemetry([record], label, tuple(map(float, crossovers)), math.nan, np.zeros(0), False,
-                      (math.nan, math.nan))
+                      (math.nan, math.nan), math.nan, 0)
 
 
 def _telemetry(records: list[_Record], label: str, crossovers: tuple[float, float], sag_percent: float,
                airtimes: np.ndarray, has_airtime: bool,
-               frequencies: tuple[float, float]) -> Telemetry:
+               frequencies: tuple[float, float], rim_time: float = 0.0,
+               rim_strikes: int = 0) -> Telemetry:
     travel = np.concatenate([r.travel for r in records])
     velocity = np.concatenate([r.velocity for r in records])
     weight = np.concatenate([r.weight for r in records])
     bottom_outs = sum(count_entries(r.bottomed) for r in records)
     percentiles = {q: weighted_percentile(travel, weight, q) for q in (50, 95, 99)}
-    summary = summary_table(percentiles, airtimes, has_airtime, bottom_outs, frequencies, sag_percent)
+    summary = summary_table(percentiles, airtimes, has_airtime, bottom_outs, frequencies, sag_percent,
+                            rim_time, rim_strikes)
     return Telemetry(label, travel_histogram(travel, weight), velocity_histogram(velocity, weight),
                      zone_table(velocity, weight, crossovers), crossovers, sag_percent, airtimes,
-                     bottom_outs, travel_spectrum(records), frequencies, summary, has_airtime)
+                     bottom_outs, travel_spectrum(records), frequencies, summary, has_airtime,
+                     rim_time, rim_strikes, float(weight.sum()))
 
 
 def summary_table(percentiles: dict[int, float], airtimes: np.ndarray, has_airtime: bool,
-                  bottom_outs: int, frequencies: tuple[float, float], sag_percent: float) -> pd.DataFrame:
+                  bottom_outs: int, frequencies: tuple[float, float], sag_percent: float,
+                  rim_time: float = 0.0, rim_strikes: int = 0) -> pd.DataFrame:
     """SUMMARY_COLUMNS rows. With no airborne spell the mean and longest airtime are 0;
     without airtime information (a measured record) the three airtime values are NaN (an
     empty cell in the CSV) and the unit says why."""
@@ -295,6 +320,10 @@ def summary_table(percentiles: dict[int, float], airtimes: np.ndarray, has_airti
                    ("airtime_longest", float(airtimes.max()) if airtimes.size else 0.0, "s")]
     rows = [(f"travel_p{q}", value, "% of stroke") for q, value in percentiles.items()]
     rows += airtime
+    if has_airtime:
+        rows += [("rim_time", rim_time, "s"), ("rim_strikes", float(rim_strikes), "count")]
+    else:
+        rows += [(name, math.nan, NOT_MEASURED) for name in ("rim_time", "rim_strikes")]
     rows += [("bottom_outs", float(bottom_outs), "count"),
              ("sprung_natural_frequency", frequencies[0], "Hz"),
              ("unsprung_natural_frequency", frequencies[1], "Hz"),

@@ -220,7 +220,7 @@ def _score_panel(ax, labels, saved, rescored, seeds_text, title, implausible) ->
             if np.isfinite(a) and np.isfinite(b):
                 ax.annotate("", xy=(b, yi), xytext=(a, yi),
                             arrowprops=dict(arrowstyle="->", color="0.45", lw=1.0, shrinkA=5, shrinkB=5))
-    for mask, color, suffix in ((~implausible, "#08519c", ""), (implausible, IMPLAUSIBLE_COLOR, "_")):
+    for mask, color, suffix in ((~implausible, style.RATE, ""), (implausible, IMPLAUSIBLE_COLOR, "_")):
         # suffix "_": matplotlib leaves the label out of the legend, which has its own entry
         ax.plot(np.where(np.isfinite(saved) & mask, saved, np.nan), y, "o", ms=8, mfc="white", mec=color,
                 mew=1.6, ls="none", label=suffix + "saved (the study's seeds)")
@@ -261,18 +261,13 @@ def plot_comparison(result: CompareResult, path) -> Path:
     """(a) saved and rescored score of each tuning, one panel per weighting (scores of
     different weightings do not share a scale); (b) the design parameters divided by the
     paper's default, one line per tuning."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     table = result.table.reset_index(drop=True)
     n = len(table)
     labels = list(table["label"])
     groups: dict[str, list[int]] = {}
     for i, row in table.iterrows():
         groups.setdefault(_weighting(row), []).append(i)
-    fig = Figure(figsize=(13.0, max(4.6, 1.6 + 0.5 * n + 0.5 * len(groups))), dpi=120,
-                 layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = style.figure(13.0, max(4.6, 1.6 + 0.5 * n + 0.5 * len(groups)))
     left, right = fig.subfigures(1, 2, width_ratios=[1.0, 1.2])
     axes = np.atleast_1d(left.subplots(len(groups), 1, squeeze=False,
                                        gridspec_kw={"height_ratios": [len(v) + 0.8 for v in groups.values()]})[:, 0])
@@ -297,15 +292,15 @@ def plot_comparison(result: CompareResult, path) -> Path:
                   ha="left", fontsize="medium")
 
     ax_p = right.subplots()
-    palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-               "#7f7f7f", "#bcbd22", "#17becf"]
+    palette = style.PALETTE
     positions = np.arange(len(design.NAMES))
     ratios = table[list(design.NAMES)].to_numpy(dtype=float) / design.DEFAULT
-    for i, (label, ratio) in enumerate(zip(labels, ratios)):
+    for i, members in enumerate(identical_groups(ratios)):
+        ratio = ratios[members[0]]
         shown = np.where(ratio > 0, ratio, np.nan)
-        style = "o--" if implausible[i] else "o-"
-        ax_p.plot(positions, shown, style, color=palette[i % len(palette)], lw=1.3, ms=4,
-                  label=label + (" (implausible)" if implausible[i] else ""))
+        bad = bool(implausible[members[0]])
+        ax_p.plot(positions, shown, "o--" if bad else "o-", color=palette[i % len(palette)], lw=1.3, ms=4,
+                  label=identical_label([labels[m] for m in members]) + (" (implausible)" if bad else ""))
     ax_p.axhline(1.0, color="0.3", lw=1.0, ls="--", label="paper's default")
     positive = ratios[ratios > 0]
     if positive.size and positive.max() / positive.min() > 20:
@@ -316,13 +311,28 @@ def plot_comparison(result: CompareResult, path) -> Path:
     ax_p.set_title("(b) design parameters relative to the paper's default", loc="left", fontsize="medium")
     ax_p.grid(True, alpha=0.3)
     ax_p.legend(loc="best", fontsize="x-small")
-    fig.suptitle("Tunings compared")
-    path = Path(path)
-    try:
-        fig.savefig(path, dpi=120, format="png")
-    finally:
-        fig.clear()
-    return path
+    same = [identical_label([labels[m] for m in members])
+            for members in identical_groups(ratios) if len(members) > 1]
+    fig.suptitle("Tunings compared" + (f" (identical tunings: {'; '.join(same)})" if same else ""))
+    return style.save(fig, path)
+
+
+def identical_groups(rows: np.ndarray) -> list[list[int]]:
+    """Indices of the rows, grouped by equal values (within style.IDENTICAL_TOLERANCE), in
+    the order of each group's first row."""
+    groups: list[list[int]] = []
+    for i, row in enumerate(rows):
+        for group in groups:
+            if style.same_values(rows[group[0]], row):
+                group.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def identical_label(names) -> str:
+    return " = ".join(names)
 
 
 # --------------------------------------------------------------------------- data profiles

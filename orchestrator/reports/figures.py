@@ -237,31 +237,43 @@ def plot_convergence(histories: Mapping[str, tuple[Sequence[int], Sequence[float
     """
     names = list(histories)
     colours = style.optimizer_colours(names)
-    fig = style.figure(8.0, 4.5)
+    fig = style.figure(10.0, 4.5)
     ax = fig.subplots()
 
+    for name in names:
+        calls, best = histories[name]
+        if np.asarray(calls).shape != np.asarray(best).shape:
+            raise ValueError(f"{name}: calls and best_so_far differ in length "
+                             f"({np.asarray(calls).size} vs {np.asarray(best).size})")
+    # Optimizers whose curves are the same would hide each other: one line, one entry
+    # naming them all ("PSO = Firefly").
+    groups = style.identical_groups({n: np.concatenate([np.asarray(histories[n][0], dtype=float),
+                                                        np.asarray(histories[n][1], dtype=float)])
+                                     for n in names})
     every = []
     handles = []
-    for name in names:
+    for group in groups:
+        name = group[0]
+        label_name = " = ".join(group)
         calls, best = histories[name]
         calls = np.asarray(calls, dtype=float)
         best = np.asarray(best, dtype=float)
-        if calls.shape != best.shape:
-            raise ValueError(f"{name}: calls and best_so_far differ in length "
-                             f"({calls.size} vs {best.size})")
         shown = np.where(np.isfinite(best), best, np.nan)
         finite = np.isfinite(shown)
         every.append(best[np.isfinite(best)])
         if finite.any():
-            line, = ax.plot(calls, shown, drawstyle="steps-post", color=colours[name], lw=1.5)
+            line, = ax.plot(calls, shown, drawstyle="steps-post", color=colours[name], lw=1.5,
+                            gid=label_name)
             first = np.flatnonzero(finite)[0]
             ax.plot(calls[first], shown[first], "o", ms=3.5, color=colours[name])
             last = np.flatnonzero(finite)[-1]
-            label = f"{name} (best {shown[last]:.4g})"
+            label = f"{label_name} (best {shown[last]:.4g})"
+            if len(group) > 1:
+                label += ", identical curves"
             handles.append(Line2D([], [], color=line.get_color(), lw=1.5, label=label))
         else:
             handles.append(Line2D([], [], color=colours[name], lw=1.5, ls=":",
-                                  label=f"{name} (no stable design)"))
+                                  label=f"{label_name} (no stable design)"))
 
     values = np.concatenate(every) if every else np.array([])
     if _spans_decades(values, 1.0):
@@ -271,7 +283,8 @@ def plot_convergence(histories: Mapping[str, tuple[Sequence[int], Sequence[float
     ax.grid(True, which="major", alpha=0.35)
     ax.grid(True, which="minor", alpha=0.12)
     if handles:
-        ax.legend(handles=handles, loc="upper right", fontsize="small")
+        # Outside the axes, right of them: it hides no curve's end.
+        fig.legend(handles=handles, loc="outside right upper", fontsize="small")
     if not values.size:
         ax.text(0.5, 0.5, "no finite score", transform=ax.transAxes, ha="center", va="center",
                 color="0.4")
@@ -306,10 +319,10 @@ def plot_final_scores(table: pd.DataFrame, path: str | Path, title: str | None =
             top_value, low_value = 1.0, 1.0
         if log:
             ax.set_yscale("log")
-            bottom, top = low_value / 4.0, top_value * 6.0
+            bottom, top = low_value / 4.0, top_value * 60.0
         else:
             bottom = min(0.0, low_value * 1.15)
-            top = top_value * 1.22 if top_value > 0 else 1.0
+            top = top_value * 1.45 if top_value > 0 else 1.0
             if top <= bottom:
                 top = bottom + 1.0
         ax.set_ylim(bottom, top)
@@ -320,9 +333,10 @@ def plot_final_scores(table: pd.DataFrame, path: str | Path, title: str | None =
                 base = bottom if log else 0.0
                 ax.bar(i, score - base, bottom=base, color=colours[name], width=0.7,
                        edgecolor="black" if i == best else "none", lw=1.6 if i == best else 0)
-                ax.annotate(f"{score:.4g}", xy=(i, score), xytext=(0, 2), textcoords="offset points",
-                            ha="center", va="bottom", fontsize="x-small",
-                            fontweight="bold" if i == best else "normal")
+                # Upright above its bar: neighbouring labels of alike scores never overlap.
+                ax.annotate(f"{score:.4g}", xy=(i, score), xytext=(0, 3), textcoords="offset points",
+                            ha="center", va="bottom", fontsize="x-small", rotation=90,
+                            fontweight="bold" if i == best else "normal", gid="score_label")
             elif np.isnan(score):
                 ax.text(i, 0.03, "n/a", transform=ax.get_xaxis_transform(), ha="center",
                         va="bottom", fontsize="x-small", color="0.4")
@@ -368,9 +382,11 @@ def plot_pareto(points: pd.DataFrame, front: pd.DataFrame, bests: pd.DataFrame, 
         ax.set_xlabel("Ground following GF [-] (mean normalized tire gap; lower is better)")
         ax.grid(True, which="major", alpha=0.35)
     gf, rc = points["ground_following"].to_numpy(float), points["ride_comfort"].to_numpy(float)
-    for values, set_scale in ((gf, overview.set_xscale), (rc, overview.set_yscale)):
+    for values, axis, set_scale in ((gf, overview.xaxis, overview.set_xscale),
+                                    (rc, overview.yaxis, overview.set_yscale)):
         if _spans_decades(values, 1.0):
             set_scale("log")
+            _log_ticks(axis, values)
     _zoom_on(zoom, pd.concat([front[["ground_following", "ride_comfort"]],
                               bests[["ground_following", "ride_comfort"]]]))
     overview.set_ylabel("Ride comfort RC [m/s^2] (RMS frame acceleration; lower is better)")
@@ -379,6 +395,18 @@ def plot_pareto(points: pd.DataFrame, front: pd.DataFrame, bests: pd.DataFrame, 
     overview.legend(loc="upper left", fontsize="small")
     style.title(fig, title, "Trade-off between ground following and ride comfort")
     return style.save(fig, path)
+
+
+def _log_ticks(axis, values: np.ndarray) -> None:
+    """Label a logarithmic axis at 1, 2 and 5 times the powers of ten (over at most three
+    decades; beyond, at the powers alone) in plain numbers (0.02, not 2x10^-2), its minor
+    ticks unlabelled, so that no two labels crowd."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    finite = values[np.isfinite(values) & (values > 0)]
+    subs = (1.0, 2.0, 5.0) if math.log10(finite.max() / finite.min()) <= 3.0 else (1.0,)
+    axis.set_major_locator(LogLocator(base=10.0, subs=subs))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _draw_points(ax, points: pd.DataFrame) -> None:
@@ -418,8 +446,10 @@ def _zoom_on(ax, shown: pd.DataFrame) -> None:
 
 def _draw_front(ax, front: pd.DataFrame) -> None:
     penalized = front["penalty"].to_numpy(float) > 0
+    # A design evaluated twice is one point of the front, not two.
+    distinct = len(front[["ground_following", "ride_comfort"]].drop_duplicates())
     ax.plot(front["ground_following"], front["ride_comfort"], "-", lw=1.2, color=style.X2, zorder=3,
-            label=f"trade-off front ({len(front)} points)")
+            label=f"trade-off front ({distinct} point{'s' if distinct != 1 else ''})")
     ax.plot(front["ground_following"][~penalized], front["ride_comfort"][~penalized], "o", ms=3.5,
             color=style.X2, zorder=3)
     if penalized.any():

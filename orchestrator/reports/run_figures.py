@@ -318,7 +318,7 @@ def plot_damping(trace: pd.DataFrame, params: Mapping[str, float], path: str | P
                 ax.axhline(vc, color="0.25", lw=0.9, ls="--", zorder=1)
         ax.grid(True, alpha=0.3)
 
-    ax_t.plot(t, vn, color="#08519c", lw=0.9, zorder=2)
+    ax_t.plot(t, vn, color=style.RATE, lw=0.9, zorder=2)
     ax_t.set_ylim(lo, hi)
     ax_t.set_ylabel("Net suspension rate $v_{net} = v_1 - v_2$ [m/s]")
     ax_t.set_title("(a) net suspension rate (> 0 rebound, < 0 compression)", loc="left",
@@ -342,7 +342,7 @@ def plot_damping(trace: pd.DataFrame, params: Mapping[str, float], path: str | P
 
     grid = np.linspace(lo, hi, 1201)
     curve = damping_curve(params, grid) / 1000.0
-    ax_b.scatter(b1 / 1000.0, vn, s=16, color="#08519c", alpha=0.2, lw=0, zorder=3,
+    ax_b.scatter(b1 / 1000.0, vn, s=16, color=style.RATE, alpha=0.2, lw=0, zorder=3,
                  label="run samples $(v_{net}, b_1)$")
     ax_b.plot(curve, grid, color="black", lw=1.1, zorder=4, label="$b_1(v_{net})$, Eq. 3a")
     ax_b.set_xlabel("Damping coefficient $b_1$ [kN·s/m]")

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -34,6 +35,18 @@ REGIME_COLOURS = {             # background bands of the damping regimes
     "RH": "#c6dbef",
 }
 IMPLAUSIBLE = "#b2182b"        # a tuning no rider could fit
+RATE = "#08519c"               # net suspension rate v_net (damping figure, comparison scores)
+SIMULATED = "#2171b5"          # the telemetry sheet's simulated record
+MEASURED = "#e6550d"           # ... and a measured one drawn beside it
+BEYOND_STROKE = "#d62728"      # travel past full compression
+RIM_TEXT = "#a50f15"           # notes on rim contact
+ZONE_COLOURS = {               # the telemetry's damper zones, in the damping regime colours
+    "HSC": REGIME_COLOURS["CH"],
+    "LSC": REGIME_COLOURS["CL"],
+    "LSR": REGIME_COLOURS["RL"],
+    "HSR": REGIME_COLOURS["RH"],
+}
+IDENTICAL_TOLERANCE = 1e-12    # relative: curves or scores closer than this are the same
 PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
            "#7f7f7f", "#bcbd22", "#17becf")
 
@@ -61,3 +74,33 @@ def title(fig: Figure, text: str | None, default: str) -> None:
 def optimizer_colours(names: Sequence[str]) -> dict[str, str]:
     """One colour per optimizer (or tuning), in the order given."""
     return {name: PALETTE[i % len(PALETTE)] for i, name in enumerate(names)}
+
+
+def same_values(a, b) -> bool:
+    """Whether two curves (or rows of values) are the same to IDENTICAL_TOLERANCE: same
+    length, NaN where the other is NaN, equal infinities."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        return False
+    return bool(np.allclose(a, b, rtol=IDENTICAL_TOLERANCE, atol=0.0, equal_nan=True))
+
+
+def identical_groups(curves) -> list[list]:
+    """The keys of a mapping of curves, grouped by identical values, in the order of each
+    group's first key."""
+    groups: list[list] = []
+    for key, values in curves.items():
+        for group in groups:
+            if same_values(curves[group[0]], values):
+                group.append(key)
+                break
+        else:
+            groups.append([key])
+    return groups
+
+
+def boxes_overlap(texts, renderer) -> list[tuple]:
+    """The pairs of texts whose drawn extents overlap."""
+    boxes = [(t, t.get_window_extent(renderer)) for t in texts if t.get_visible() and t.get_text()]
+    return [(a, b) for i, (a, box_a) in enumerate(boxes) for b, box_b in boxes[i + 1:]
+            if box_a.overlaps(box_b)]

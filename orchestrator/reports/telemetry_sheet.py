@@ -29,15 +29,10 @@ __all__ = ["MODEL_CAVEAT", "plot_telemetry", "plot_telemetry_overlay", "telemetr
 
 MODEL_CAVEAT = "simulated: quarter-bike model, wheel travel, no leverage ratio"
 
-_SIMULATED = "#2171b5"
-_MEASURED = "#e6550d"
-_BEYOND_STROKE = "#d62728"
-_ZONE_COLOURS = {           # the damping regime colours of Fig. 4
-    "HSC": style.REGIME_COLOURS["CH"],
-    "LSC": style.REGIME_COLOURS["CL"],
-    "LSR": style.REGIME_COLOURS["RL"],
-    "HSR": style.REGIME_COLOURS["RH"],
-}
+_SIMULATED = style.SIMULATED
+_MEASURED = style.MEASURED
+_BEYOND_STROKE = style.BEYOND_STROKE
+_ZONE_COLOURS = style.ZONE_COLOURS
 _ZONE_NAMES = {"HSC": "high-speed compression", "LSC": "low-speed compression",
                "LSR": "low-speed rebound", "HSR": "high-speed rebound"}
 _MIN_LABEL_WIDTH = 0.09     # a zone narrower than this share of the axis is labelled at its edge
@@ -306,15 +301,36 @@ def _airtime_column(telemetry: Telemetry) -> list[str]:
     return [str(count), _seconds(mean), _seconds(longest)]
 
 
+def rim_share(telemetry: Telemetry) -> float:
+    """Time with the rim on the ground, % of the traced time; NaN when unknown."""
+    total = telemetry.traced_time
+    if not telemetry.has_airtime or not math.isfinite(telemetry.rim_time) or not total > 0:
+        return math.nan
+    return 100.0 * telemetry.rim_time / total
+
+
+def _rim_column(telemetry: Telemetry) -> list[str]:
+    """Time on the rim (s and % of the traced time) and rim strikes; n/a when unknown."""
+    if not telemetry.has_airtime:
+        return ["n/a"] * 2
+    share = rim_share(telemetry)
+    time = f"{telemetry.rim_time:.3f} s" + (f" ({share:.1f} %)" if math.isfinite(share) else "")
+    return [time, str(int(telemetry.rim_strikes))]
+
+
 def _airtime_text(simulated: Telemetry, measured: Telemetry | None) -> str:
     columns = [simulated] + ([measured] if measured else [])
     airtime = [_airtime_column(t) for t in columns]
+    rim = [_rim_column(t) for t in columns]
     rows = [("airtimes", [a[0] for a in airtime]),
             ("mean duration", [a[1] for a in airtime]),
             ("longest", [a[2] for a in airtime]),
+            ("time on rim", [r[0] for r in rim]),
+            ("rim strikes", [r[1] for r in rim]),
             ("bottom-outs", [str(int(t.bottom_outs)) for t in columns])]
-    header = "" if measured is None else f"{'':<14}{'simulated':>10}{'measured':>10}\n"
-    return header + "\n".join(f"{name:<14}" + "".join(f"{v:>10}" for v in values)
+    width = max(10, *(len(v) + 2 for _, values in rows for v in values))
+    header = "" if measured is None else f"{'':<14}{'simulated':>{width}}{'measured':>{width}}\n"
+    return header + "\n".join(f"{name:<14}" + "".join(f"{v:>{width}}" for v in values)
                               for name, values in rows)
 
 
@@ -340,7 +356,13 @@ def _airtime_panel(ax, simulated: Telemetry, measured: Telemetry | None) -> None
             bbox=dict(facecolor="white", edgecolor="0.7", alpha=0.9, pad=3))
     ax.set_xlabel("Airtime duration [s]")
     ax.set_ylabel("Airtimes [count]")
-    ax.set_title("(c) airtimes and bottom-outs", loc="left", fontsize="medium")
+    share = rim_share(simulated)
+    if math.isfinite(share) and simulated.rim_strikes:
+        ax.text(0.97, 0.96, f"rim on the ground {share:.1f} % of the time\n"
+                f"({simulated.rim_strikes} rim strike{'s' if simulated.rim_strikes != 1 else ''})",
+                transform=ax.transAxes, ha="right", va="top", fontsize="small", color=style.RIM_TEXT,
+                fontweight="bold", gid="rim_note")
+    ax.set_title("(c) airtimes, rim contact and bottom-outs", loc="left", fontsize="medium")
     ax.grid(True, alpha=0.3)
 
 
