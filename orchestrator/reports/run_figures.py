@@ -185,71 +185,75 @@ def plot_positions(trace: pd.DataFrame, path: str | Path, title: str | None = No
 # --------------------------------------------------------------------------- Fig. 3
 
 def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None = None) -> Figure:
-    """Normalized suspension travel x1 and tire height x2 with the spring multipliers
-    k1_mod/k1 and k2_mod/k2 on a logarithmic secondary axis (the paper's Fig. 3), as a
-    Figure; fig.axes are the travel axis and the multiplier axis.
+    """Suspension travel, tire height and the spring multipliers (the paper's Fig. 3) as a
+    Figure; fig.axes are the panels (a)-(c) on a common time axis.
 
-    ``k1``, ``k2`` are the nominal spring rates [N/m] of the run. The usable stroke
-    -1 <= x1 <= 0 and the unloaded tire contact x2 = 1 are marked; the shading shows where
-    the tire is off the ground (x2 > 1) and where the rim is on the ground (x2 <= 0).
+    (a) the suspension travel in % of stroke, as the telemetry sheet shows it: 0 % at full
+    extension, 100 % at full compression (travel = -100 x1); (b) the normalized tire height
+    x2 with the unloaded contact x2 = 1 and the rim on the ground x2 = 0; (c) the spring
+    multipliers k1_mod/k1 and k2_mod/k2 on a logarithmic axis. ``k1``, ``k2`` are the
+    nominal spring rates [N/m] of the run. The shading shows where the tire is off the
+    ground (x2 > 1) and where the rim is on the ground (x2 <= 0).
     """
     _require(trace, ["time", "x1", "x2", "k1_mod", "k2_mod"])
     if not (k1 > 0 and k2 > 0):
         raise ValueError(f"spring rates must be positive, got k1={k1}, k2={k2}")
     t = _column(trace, "time")
-    x1, x2 = _column(trace, "x1"), _column(trace, "x2")
+    travel, x2 = -100.0 * _column(trace, "x1"), _column(trace, "x2")
     m1 = _column(trace, "k1_mod") / k1
     m2 = _column(trace, "k2_mod") / k2
 
-    fig = style.figure(9.0, 4.8)
-    ax = fig.subplots()
-    ax_mult = ax.twinx()
-    # The travel curves are the subject: draw them above the multiplier axis.
-    ax.set_zorder(ax_mult.get_zorder() + 1)
-    ax.patch.set_visible(False)
+    fig = style.figure(9.0, 7.2)
+    ax, ax_tire, ax_mult = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [1.4, 1.0, 0.8]})
+    patches = _shade_events((ax, ax_tire, ax_mult), trace)
 
-    patches = _shade_events([ax_mult], trace)
-    ax_mult.plot(t, m1, color=style.X1_LIGHT, lw=0.9)
-    ax_mult.plot(t, m2, color=style.X2_LIGHT, lw=0.9)
+    ax.plot(t, travel, color=style.X1, lw=1.4, label="suspension travel $-100\\,x_1$")
+    ax.axhline(0.0, color=style.X1, lw=1.0, ls="--", label="full extension (0 %)")
+    ax.axhline(100.0, color=style.X1, lw=1.0, ls=":", label="full compression (100 %)")
+    finite = travel[np.isfinite(travel)]
+    low = min(float(finite.min()) if finite.size else 0.0, 0.0)
+    high = max(float(finite.max()) if finite.size else 100.0, 100.0)
+    margin = 0.05 * (high - low)
+    ax.set_ylim(low - margin, high + margin)
+    ax.set_ylabel("Travel [% of stroke]")
+    ax.set_title("(a) suspension travel (0 % extended, 100 % fully compressed)", loc="left",
+                 fontsize="medium")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+
+    ax_tire.plot(t, x2, color=style.X2, lw=1.2, label="tire height $x_2$")
+    ax_tire.axhline(1.0, color=style.X2, lw=1.0, ls="--", label="unloaded contact $x_2 = 1$")
+    ax_tire.axhline(0.0, color=style.RIM, lw=1.0, ls=":", label="rim on the ground $x_2 = 0$")
+    finite = x2[np.isfinite(x2)]
+    low = min(float(finite.min()) if finite.size else 0.0, 0.0)
+    high = max(float(finite.max()) if finite.size else 1.0, 1.0)
+    margin = 0.08 * (high - low)
+    ax_tire.set_ylim(low - margin, high + margin)
+    ax_tire.set_ylabel("Tire height $x_2$ [-]")
+    ax_tire.set_title("(b) normalized tire height (1 unloaded, 0 rim on the ground)", loc="left",
+                      fontsize="medium")
+    ax_tire.legend(handles=ax_tire.get_legend_handles_labels()[0] + patches,
+                   loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+
+    ax_mult.plot(t, m1, color=style.X1_LIGHT, lw=0.9, label="$k_{1,mod}/k_1$")
     ax_mult.set_yscale("log")
-    ax_mult.set_ylabel("Spring multiplier $k_{mod}/k$ [-] (log scale)")
     positive = np.concatenate((m1[m1 > 0], m2[m2 > 0]))
     clipped = False
     if positive.size:
         lo, hi = float(positive.min()), float(positive.max())
         # While airborne k2_mod/k2 collapses to ~exp(-10 x2); those decades carry no
-        # information beyond "no tire force", so the axis stops at MULTIPLIER_FLOOR.
+        # information beyond "no tire force", so the axis stops at _MULTIPLIER_FLOOR.
         clipped = lo < _MULTIPLIER_FLOOR
         ax_mult.set_ylim(max(min(lo, 0.5) / 2.0, _MULTIPLIER_FLOOR), max(hi, 2.0) * 2.0)
+    ax_mult.plot(t, m2, color=style.X2_LIGHT, lw=0.9,
+                 label="$k_{2,mod}/k_2$" + (", ~0 in the air" if clipped else ""))
+    ax_mult.set_ylabel("$k_{mod}/k$ [-]")
+    ax_mult.set_title("(c) spring multipliers (log scale)", loc="left", fontsize="medium")
+    ax_mult.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+    for panel in (ax, ax_tire, ax_mult):
+        panel.grid(True, alpha=0.3)
+    _finish_time_axis(ax_mult, t)
 
-    ax.plot(t, x1, color=style.X1, lw=1.4)
-    ax.plot(t, x2, color=style.X2, lw=1.4)
-    ax.axhline(0.0, color=style.X1, lw=1.0, ls="--")
-    ax.axhline(-1.0, color=style.X1, lw=1.0, ls="--")
-    ax.axhline(1.0, color=style.X2, lw=1.0, ls="--")
-    data = np.concatenate((x1[np.isfinite(x1)], x2[np.isfinite(x2)], [-1.0, 1.0]))
-    span = data.max() - data.min()
-    ax.set_ylim(data.min() - 0.08 * span, data.max() + 0.08 * span)
-    ax.set_ylabel("Normalized displacement [-]")
-    ax.grid(True, alpha=0.3)
-    _finish_time_axis(ax, t)
-
-    k2_label = "$k_{2,mod}/k_2$ (right)"
-    if clipped:
-        k2_label += ", ~0 in the air"
-    handles = [
-        # The legend fills column by column: one column per kind of line.
-        Line2D([], [], color=style.X1, lw=1.4, label="suspension travel $x_1$"),
-        Line2D([], [], color=style.X2, lw=1.4, label="tire height $x_2$"),
-        Line2D([], [], color=style.X1, lw=1.0, ls="--", label="stroke limits $x_1 = 0, -1$"),
-        Line2D([], [], color=style.X2, lw=1.0, ls="--", label="unloaded contact $x_2 = 1$"),
-        Line2D([], [], color=style.X1_LIGHT, lw=0.9, label="$k_{1,mod}/k_1$ (right)"),
-        Line2D([], [], color=style.X2_LIGHT, lw=0.9, label=k2_label),
-    ]
-    ax.legend(handles=handles + patches, loc="upper center", bbox_to_anchor=(0.5, -0.13),
-              ncols=4, fontsize="small", frameon=False)
-
-    style.title(fig, title, "Normalized suspension travel and tire displacement")
+    style.title(fig, title, "Suspension travel and tire displacement")
     return fig
 
 

@@ -46,6 +46,13 @@ def summary_rows(report: SimulationReport) -> list[tuple[str, object]]:
     return rows + list(report.summary.items())
 
 
+def short_design(x) -> str:
+    """The design in short form for a figure's title, on two lines: 'design k1=6, k2=20,
+    b_RH=..., b_RL=...,' and the rest (3 digits, the units of design.PARAMETERS)."""
+    parts = [f"{p.name}={v:.3g}" for p, v in zip(design.PARAMETERS, design.as_vector(x))]
+    return "design " + ", ".join(parts[:4]) + ",\n" + ", ".join(parts[4:])
+
+
 def write(report: SimulationReport, out_dir: str | Path) -> None:
     out_dir = Path(out_dir)
     with naming(out_dir):    # pandas' and matplotlib's failed writes name no file
@@ -60,9 +67,13 @@ def _write_files(report: SimulationReport, out_dir: Path) -> None:
     for seed, trace in report.traces.items():
         (out_dir / "traces").mkdir(exist_ok=True)
         trace.to_csv(out_dir / "traces" / f"seed_{seed:04d}.csv", index=False)
-        run_figures.plot_run(trace, params, out_dir / "figures", f"seed_{seed:04d}")
+        run_figures.plot_run(trace, params, out_dir / "figures", f"seed_{seed:04d}",
+                             f"{short_design(report.point.x)}\nseed {seed}")
     if report.telemetry is not None:
-        telemetry_sheet.write_sheet(report.telemetry, out_dir, measured=report.measured)
+        seeds = ", ".join(str(seed) for seed in report.traces)
+        telemetry_sheet.write_sheet(report.telemetry, out_dir, measured=report.measured,
+                                    title=f"Telemetry: {short_design(report.point.x)}\n"
+                                          f"{report.telemetry.label}" + (f" (seed {seeds})" if seeds and "seed" not in report.telemetry.label else ""))
 
 
 def format_report(report: SimulationReport, out_dir: Path) -> str:

@@ -545,12 +545,14 @@ def plot_telemetry_overlay(telemetries: Mapping[str, Telemetry], path: str | Pat
     return style.save(telemetry_overlay_figure(telemetries, title), path)
 
 
-def write_sheet(telemetry: Telemetry, directory: str | Path, measured: Telemetry | None = None) -> list[Path]:
+def write_sheet(telemetry: Telemetry, directory: str | Path, measured: Telemetry | None = None,
+                title: str | None = None) -> list[Path]:
     """telemetry.csv, telemetry_summary.csv and the telemetry.png sheet (with the measured
     record drawn over the simulated one when given, whose own tables are then
     telemetry_measured.csv and telemetry_measured_summary.csv)."""
     written = write_tables(telemetry, directory)
     if measured is not None:
         written += write_tables(measured, directory, "telemetry_measured")
-    written.append(plot_telemetry(telemetry, Path(directory) / "telemetry.png", measured=measured))
+    written.append(plot_telemetry(telemetry, Path(directory) / "telemetry.png", measured=measured,
+                                  title=title))
     return written
