@@ -347,3 +347,32 @@ def test_a_constrained_comparison_names_the_active_limits(tmp_path, fmu_path):
     assert any(note.startswith("active limits: the constraint limits of the settings given")
                for note in result.notes)
     assert "Active limits" in comparison.format_comparison(result)
+
+
+def _tunings_table(same: bool) -> pd.DataFrame:
+    from orchestrator import design
+    rows = []
+    for i, label in enumerate(("soft", "copy of soft", "firm")):
+        x = design.DEFAULT * (1.0 if (same and i < 2) else 1.0 + 0.2 * i)
+        rows.append({"label": label, "w_gf": 0.5, "w_rc": 0.5, "saved_score": 3.0 + 0.1 * i,
+                     "plausible": True, **dict(zip(design.NAMES, x))})
+    return pd.DataFrame(rows)
+
+
+def test_identical_tunings_are_named_as_identical_in_the_comparison_figure():
+    from types import SimpleNamespace
+    fig = comparison.comparison_figure(SimpleNamespace(table=_tunings_table(True), rescore_seeds=None))
+    parameters = [ax for ax in fig.get_axes() if ax.get_legend() is not None
+                  and ax.get_title(loc="left").startswith("(b)")][0]
+    labels = [t.get_text() for t in parameters.get_legend().get_texts()]
+    assert "soft = copy of soft" in labels and "copy of soft" not in labels and "firm" in labels
+    assert "identical tunings: soft = copy of soft" in fig._suptitle.get_text()
+
+
+def test_different_tunings_each_have_their_line():
+    from types import SimpleNamespace
+    fig = comparison.comparison_figure(SimpleNamespace(table=_tunings_table(False), rescore_seeds=None))
+    assert "identical" not in fig._suptitle.get_text()
+    labels = [t.get_text() for ax in fig.get_axes() if ax.get_legend() is not None
+              for t in ax.get_legend().get_texts()]
+    assert {"soft", "copy of soft", "firm"} <= set(labels)

@@ -287,3 +287,125 @@ def test_plot_final_scores_all_unstable(tmp_path):
     assert out.is_file()
     with open(out, "rb") as handle:
         assert handle.read(8) == PNG_SIGNATURE
+
+
+# ----------------------------------------------------------------- figures a reader can trust
+
+def overlapping(texts, fig) -> list:
+    from orchestrator.reports import style
+    return style.boxes_overlap(list(texts), fig.canvas.get_renderer())
+
+
+def test_travel_is_drawn_in_percent_of_stroke(trace):
+    fig = run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"])
+    travel = fig.axes[0]
+    low, high = travel.get_ylim()
+    assert low <= 0.0 and high >= 100.0 and high - low <= 115.0
+    assert "% of stroke" in travel.get_ylabel()
+    line = travel.get_lines()[0]
+    np.testing.assert_allclose(line.get_ydata(), -100.0 * trace["x1"].to_numpy())
+    # one y axis per panel: the tire and the multipliers have panels of their own
+    assert len(fig.axes) == 3
+    assert all(ax.get_position().x0 == fig.axes[0].get_position().x0 for ax in fig.axes)
+    assert "Tire height" in fig.axes[1].get_ylabel() and fig.axes[2].get_yscale() == "log"
+
+
+def test_travel_legends_are_outside_the_data(trace):
+    fig = run_figures.travel_figure(rim_riding_trace(), PARAMS["k1"], PARAMS["k2"])
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        legend = ax.get_legend().get_window_extent(renderer)
+        assert legend.x0 >= ax.get_window_extent(renderer).x1
+
+
+def test_convergence_names_identical_curves_and_keeps_its_legend_off_the_axes(tmp_path):
+    histories = _histories()
+    histories["PSO"] = histories["GPS"]
+    fig = figures.convergence_figure(histories)
+    [legend] = fig.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert any(label.startswith("GPS = PSO (best") and "identical" in label for label in labels)
+    assert not any(label.startswith("PSO") for label in labels)
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    assert legend.get_window_extent(renderer).x0 >= fig.axes[0].get_window_extent(renderer).x1
+    assert [line.get_gid() for line in fig.axes[0].get_lines() if line.get_gid()].count("GPS = PSO") == 1
+
+
+def test_convergence_keeps_different_curves_apart():
+    histories = _histories()
+    labels = [t.get_text() for t in figures.convergence_figure(histories).legends[0].get_texts()]
+    assert not any(" = " in label for label in labels) and len(labels) == len(histories)
+
+
+def test_final_score_labels_never_overlap():
+    names = ["CCD", "GPS", "NMS", "ASA", "CMA", "PSO", "Firefly"]
+    table = pd.DataFrame({"[1.0, 0.0]": [0.0004353, 0.0004343, 0.02062, 0.08589, 0.0527, 0.04761, 0.04761],
+                          "[0.5, 0.5]": [3.987, 3.421, 3.144, 4.12, 3.646, 3.742, 3.742]}, index=names)
+    fig = figures.final_scores_drawing(table)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        labels = [t for t in ax.texts if t.get_gid() == "score_label"]
+        assert len(labels) == len(names)
+        assert not overlapping(labels, fig)
+        inside = ax.get_window_extent(renderer)
+        assert all(inside.y1 >= t.get_window_extent(renderer).y1 for t in labels)
+
+
+def _pareto_inputs():
+    rng = np.random.default_rng(5)
+    gf = 10 ** rng.uniform(-1.6, -0.3, 200)
+    points = pd.DataFrame({"ground_following": gf, "ride_comfort": 7 + 5 * gf + rng.random(200),
+                           "plausible": True, "penalty": 0.0})
+    front = pd.DataFrame({"ground_following": [0.03, 0.03, 0.05], "ride_comfort": [7.4, 7.4, 7.2],
+                          "plausible": True, "penalty": 0.0})
+    bests = pd.DataFrame({"ground_following": [0.03], "ride_comfort": [7.4], "plausible": [True],
+                          "label": ["[0.5, 0.5] NMS"]})
+    return points, front, bests
+
+
+def test_pareto_counts_a_repeated_front_point_once():
+    fig = figures.pareto_drawing(*_pareto_inputs())
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "trade-off front (2 points)" in labels
+
+
+def test_pareto_log_tick_labels_do_not_crowd():
+    fig = figures.pareto_drawing(*_pareto_inputs())
+    overview = fig.axes[0]
+    assert overview.get_xscale() == "log"
+    fig.canvas.draw()
+    ticks = [t for t in overview.get_xticklabels() + overview.get_xticklabels(minor=True)
+             if t.get_text() and overview.get_xlim()[0] <= t.get_position()[0] <= overview.get_xlim()[1]]
+    assert len(ticks) >= 2
+    assert not overlapping(ticks, fig)
+
+
+def test_simulate_titles_its_figures_with_the_design_and_the_seed(trace, tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    from orchestrator import design
+    from orchestrator.problem import ModelConstants
+    from orchestrator.reports import simulation
+    titles = []
+    real = run_figures.plot_run
+
+    def plot_run(trace, params, directory, stem, title=None):
+        titles.append(title)
+        return real(trace, params, directory, stem, title)
+
+    monkeypatch.setattr(run_figures, "plot_run", plot_run)
+    monkeypatch.setattr(simulation, "ride_table", lambda report: pd.DataFrame())
+    monkeypatch.setattr(simulation, "summary_rows", lambda report: [])
+    x = design.DEFAULT
+    report = SimpleNamespace(problem=SimpleNamespace(settings=SimpleNamespace(model=ModelConstants())),
+                             point=SimpleNamespace(x=x), traces={3: trace}, telemetry=None)
+    simulation._write_files(report, tmp_path)
+    [title] = titles
+    assert "seed 3" in title and f"k1={x[0]:.3g}" in title and f"v_cross_C={x[-1]:.3g}" in title
+    assert (tmp_path / "figures" / "seed_0003_travel.png").is_file()
+    fig = run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"], f"{title}: travel")
+    assert "seed 3" in fig._suptitle.get_text()

@@ -140,7 +140,7 @@ def test_a_crossover_far_off_scale_still_labels_its_zone(simulated):
 def test_airtimes_and_bottom_outs_are_stated(simulated):
     table = airtime_table(telemetry_sheet.telemetry_figure(simulated))
     assert table == {"airtimes": ["3"], "mean duration": ["0.160 s"], "longest": ["0.310 s"],
-                     "bottom-outs": ["2"]}
+                     "time on rim": ["0.000 s"], "rim strikes": ["0"], "bottom-outs": ["2"]}
 
 
 def test_a_design_that_never_leaves_the_ground(tmp_path):
@@ -234,3 +234,42 @@ def test_the_overlay_groups_the_zone_shares_per_tuning():
 def test_nothing_to_overlay_is_an_error():
     with pytest.raises(ValueError, match="no telemetry to overlay"):
         telemetry_sheet.telemetry_overlay_figure({})
+
+
+# --------------------------------------------------------------------------- rim contact
+
+def _rim_riding_trace():
+    t = np.arange(0.0, 2.0 + 5e-4, 1e-3)
+    x2 = 0.05 + 0.3 * np.sin(2 * np.pi * 2.0 * t)           # on the rim 45 % of the time, 4 entries
+    x1 = -0.5 + 0.3 * np.sin(2 * np.pi * 1.0 * t)
+    return pd.DataFrame({"time": t, "x1": x1, "x2": x2, "v_net": np.gradient(0.2 * x1, t),
+                         "gap": np.zeros_like(t)})
+
+
+def test_rim_time_and_strikes_are_counted_like_the_airtimes():
+    trace = _rim_riding_trace()
+    analysed = telemetry.analyse([trace, trace], design.DEFAULT, ModelConstants(), "rim")
+    on_rim = trace["x2"].to_numpy() <= 0.0
+    weight = telemetry.sample_durations(trace["time"].to_numpy())
+    assert analysed.rim_strikes == 2 * telemetry.count_entries(on_rim) == 8
+    assert analysed.rim_time == pytest.approx(2 * weight[on_rim].sum())
+    summary = analysed.summary.set_index("quantity")
+    assert summary.loc["rim_strikes", "value"] == 8 and summary.loc["rim_time", "unit"] == "s"
+    assert summary.loc["rim_time", "value"] == pytest.approx(analysed.rim_time)
+
+
+def test_the_sheet_shows_time_on_the_rim():
+    analysed = telemetry.analyse([_rim_riding_trace()], design.DEFAULT, ModelConstants(), "rim")
+    fig = telemetry_sheet.telemetry_figure(analysed)
+    table = airtime_table(fig)
+    share = 100.0 * analysed.rim_time / analysed.traced_time
+    assert 40.0 < share < 50.0
+    assert table["time on rim"] == [f"{analysed.rim_time:.3f} s ({share:.1f} %)"]
+    assert table["rim strikes"] == ["4"]
+    [note] = [t for t in fig.axes[2].texts if t.get_gid() == "rim_note"]
+    assert f"{share:.1f} % of the time" in note.get_text() and "4 rim strikes" in note.get_text()
+
+
+def test_a_measured_record_knows_no_rim_time(simulated, measured):
+    table = airtime_table(telemetry_sheet.telemetry_figure(simulated, measured))
+    assert table["time on rim"][1] == "n/a" and table["rim strikes"][1] == "n/a"

@@ -258,6 +258,11 @@ def _score_panel(ax, labels, saved, rescored, seeds_text, title, implausible) ->
 
 
 def plot_comparison(result: CompareResult, path) -> Path:
+    """Write :func:`comparison_figure` as a PNG."""
+    return style.save(comparison_figure(result), path)
+
+
+def comparison_figure(result: CompareResult):
     """(a) saved and rescored score of each tuning, one panel per weighting (scores of
     different weightings do not share a scale); (b) the design parameters divided by the
     paper's default, one line per tuning."""
@@ -314,7 +319,7 @@ def plot_comparison(result: CompareResult, path) -> Path:
     same = [identical_label([labels[m] for m in members])
             for members in identical_groups(ratios) if len(members) > 1]
     fig.suptitle("Tunings compared" + (f" (identical tunings: {'; '.join(same)})" if same else ""))
-    return style.save(fig, path)
+    return fig
 
 
 def identical_groups(rows: np.ndarray) -> list[list[int]]:

@@ -228,6 +228,12 @@ def _spans_decades(values: np.ndarray, decades: float) -> bool:
 
 def plot_convergence(histories: Mapping[str, tuple[Sequence[int], Sequence[float]]],
                      path: str | Path, title: str | None = None) -> Path:
+    """Write :func:`convergence_figure` as a PNG."""
+    return style.save(convergence_figure(histories, title), path)
+
+
+def convergence_figure(histories: Mapping[str, tuple[Sequence[int], Sequence[float]]],
+                       title: str | None = None):
     """Best-so-far score against objective calls, one step line per optimizer.
 
     ``histories`` maps an optimizer name to ``(calls, best_so_far)``. Infinite scores (no
@@ -289,10 +295,15 @@ def plot_convergence(histories: Mapping[str, tuple[Sequence[int], Sequence[float
         ax.text(0.5, 0.5, "no finite score", transform=ax.transAxes, ha="center", va="center",
                 color="0.4")
     style.title(fig, title, "Convergence: best score against objective calls")
-    return style.save(fig, path)
+    return fig
 
 
 def plot_final_scores(table: pd.DataFrame, path: str | Path, title: str | None = None) -> Path:
+    """Write :func:`final_scores_drawing` as a PNG."""
+    return style.save(final_scores_drawing(table, title), path)
+
+
+def final_scores_drawing(table: pd.DataFrame, title: str | None = None):
     """Final best score per optimizer, one panel per weighting (their scales differ).
 
     ``table`` is indexed by optimizer with one column per weighting label. An infinite
@@ -357,11 +368,17 @@ def plot_final_scores(table: pd.DataFrame, path: str | Path, title: str | None =
     else:
         axes[0].text(0.5, 0.5, "no results", transform=axes[0].transAxes, ha="center")
     style.title(fig, title, "Final best score per optimizer")
-    return style.save(fig, path)
+    return fig
 
 
 def plot_pareto(points: pd.DataFrame, front: pd.DataFrame, bests: pd.DataFrame, path: str | Path,
                 title: str | None = None) -> Path:
+    """Write :func:`pareto_drawing` as a PNG."""
+    return style.save(pareto_drawing(points, front, bests, title), path)
+
+
+def pareto_drawing(points: pd.DataFrame, front: pd.DataFrame, bests: pd.DataFrame,
+                   title: str | None = None):
     """The trade-off between ground following and ride comfort: (a) every evaluated point,
     (b) the same zoomed on the front and the bests.
 
@@ -394,7 +411,7 @@ def plot_pareto(points: pd.DataFrame, front: pd.DataFrame, bests: pd.DataFrame, 
     zoom.set_title("(b) the front and the bests", fontsize="medium")
     overview.legend(loc="upper left", fontsize="small")
     style.title(fig, title, "Trade-off between ground following and ride comfort")
-    return style.save(fig, path)
+    return fig
 
 
 def _log_ticks(axis, values: np.ndarray) -> None:

@@ -222,7 +222,7 @@ def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None =
 
     ax_tire.plot(t, x2, color=style.X2, lw=1.2, label="tire height $x_2$")
     ax_tire.axhline(1.0, color=style.X2, lw=1.0, ls="--", label="unloaded contact $x_2 = 1$")
-    ax_tire.axhline(0.0, color=style.RIM, lw=1.0, ls=":", label="rim on the ground $x_2 = 0$")
+    ax_tire.axhline(0.0, color=style.RIM, lw=1.0, ls=":", label="$x_2 = 0$: rim on the ground")
     finite = x2[np.isfinite(x2)]
     low = min(float(finite.min()) if finite.size else 0.0, 0.0)
     high = max(float(finite.max()) if finite.size else 1.0, 1.0)
