@@ -268,6 +268,12 @@ def test_the_sheet_shows_time_on_the_rim():
     assert table["rim strikes"] == ["4"]
     [note] = [t for t in fig.axes[2].texts if t.get_gid() == "rim_note"]
     assert f"{share:.1f} % of the time" in note.get_text() and "4 rim strikes" in note.get_text()
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    [table_text] = [t for t in fig.axes[2].texts if "bottom-outs " in t.get_text()]
+    box = table_text.get_bbox_patch().get_window_extent(renderer)
+    assert not note.get_window_extent(renderer).overlaps(box)
+    assert fig.axes[2].get_window_extent(renderer).contains(*note.get_window_extent(renderer).p0)
 
 
 def test_a_measured_record_knows_no_rim_time(simulated, measured):

@@ -351,17 +351,19 @@ def _airtime_panel(ax, simulated: Telemetry, measured: Telemetry | None) -> None
         never = "the tire never left the ground" if simulated.has_airtime else "no airtime information"
         ax.text(0.5, 0.3, never, transform=ax.transAxes,
                 ha="center", va="center", color="0.4")
-    ax.text(0.03, 0.96, _airtime_text(simulated, measured), transform=ax.transAxes, ha="left",
-            va="top", family="monospace", fontsize="small",
-            bbox=dict(facecolor="white", edgecolor="0.7", alpha=0.9, pad=3))
+    table = ax.text(0.03, 0.96, _airtime_text(simulated, measured), transform=ax.transAxes, ha="left",
+                    va="top", family="monospace", fontsize="small",
+                    bbox=dict(facecolor="white", edgecolor="0.7", alpha=0.9, pad=3))
     ax.set_xlabel("Airtime duration [s]")
     ax.set_ylabel("Airtimes [count]")
     share = rim_share(simulated)
     if math.isfinite(share) and simulated.rim_strikes:
-        ax.text(0.97, 0.96, f"rim on the ground {share:.1f} % of the time\n"
-                f"({simulated.rim_strikes} rim strike{'s' if simulated.rim_strikes != 1 else ''})",
-                transform=ax.transAxes, ha="right", va="top", fontsize="small", color=style.RIM_TEXT,
-                fontweight="bold", gid="rim_note")
+        # Just below the table, whatever its width: beside it, it would run into it.
+        ax.annotate(f"rim on the ground {share:.1f} % of the time "
+                    f"({simulated.rim_strikes} rim strike{'s' if simulated.rim_strikes != 1 else ''})",
+                    xy=(0.0, 0.0), xycoords=table, xytext=(0, -8), textcoords="offset points",
+                    ha="left", va="top", fontsize="small", color=style.RIM_TEXT, fontweight="bold",
+                    gid="rim_note")
     ax.set_title("(c) airtimes, rim contact and bottom-outs", loc="left", fontsize="medium")
     ax.grid(True, alpha=0.3)
 
