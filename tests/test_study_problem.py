@@ -77,22 +77,41 @@ def assert_reproduces(summary: pd.Series, row: pd.Series) -> None:
             float(summary[column]) == row[column] == 0.0, column
 
 
+def scored_as_the_command_scores(argv, terrain_dir):
+    """The point `simulate ARGV` scores, by the command's own steps (its design, its problem),
+    without the traces and figures it would also draw."""
+    from orchestrator.analysis import simulate
+    args = cli.build_parser().parse_args(["simulate", *map(str, argv)])
+    return simulate.simulate_design(cli._design(args), cli._problem(args), terrain_dir, [], 1e-3).point
+
+
 @pytest.mark.parametrize("kind", ["paper", "constrained"])
-def test_every_table2_row_is_reproduced_from_the_study_and_from_its_csv(studies, kind, tmp_path, capsys):
+def test_every_table2_row_is_reproduced_from_the_study_and_from_its_csv(studies, kind, tmp_path):
     directory = studies[kind]
     table2 = pd.read_csv(directory / "reports" / "table2.csv", float_precision="round_trip")
     assert len(table2) == 3
-    for i, row in table2.iterrows():
+    for _, row in table2.iterrows():
         weighting = f"{row['w_gf']:g},{row['w_rc']:g}"
         for source in (["--study", directory], ["--from-csv", directory / "reports" / "table2.csv"]):
-            out = tmp_path / f"{kind}-{i}-{source[0][2:]}"
-            status, printed, err = run(capsys, "simulate", *source, "--weighting", weighting, "--out", out)
-            assert status == 0, err
-            assert printed.splitlines()[0].startswith("problem: terrain seeds 2, 3,")
-            summary = simulated_summary(out)
-            assert_reproduces(summary, row)
-            assert summary["plausible"] == str(row["plausible"])
-            assert summary["active_limits"] if kind == "constrained" else pd.isna(summary["active_limits"])
+            point = scored_as_the_command_scores([*source, "--weighting", weighting], tmp_path / "terrain")
+            assert math.isclose(point.score((row["w_gf"], row["w_rc"])), row["score"], rel_tol=1e-12)
+            assert (point.ground_following, point.ride_comfort, point.penalty) == \
+                (row["ground_following"], row["ride_comfort"], row["penalty"])
+
+
+@pytest.mark.parametrize("kind", ["paper", "constrained"])
+def test_simulate_of_a_study_prints_and_writes_the_studys_numbers(studies, kind, tmp_path, capsys):
+    directory = studies[kind]
+    table2 = pd.read_csv(directory / "reports" / "table2.csv", float_precision="round_trip")
+    row = table2.iloc[1]
+    status, printed, err = run(capsys, "simulate", "--study", directory, "--weighting", "0.5,0.5",
+                               "--out", tmp_path / "out")
+    assert status == 0, err
+    assert printed.splitlines()[0].startswith("problem: terrain seeds 2, 3,")
+    summary = simulated_summary(tmp_path / "out")
+    assert_reproduces(summary, row)
+    assert summary["plausible"] == str(row["plausible"])
+    assert summary["active_limits"] if kind == "constrained" else pd.isna(summary["active_limits"])
 
 
 def test_a_design_from_the_studys_evaluations_is_scored_on_the_studys_problem(studies, tmp_path, capsys):

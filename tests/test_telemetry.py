@@ -171,7 +171,8 @@ def test_tables_have_exactly_the_agreed_columns_and_rows(tmp_path):
     summary = pd.read_csv(tmp_path / "telemetry_summary.csv")
     assert list(summary.columns) == ["quantity", "value", "unit"]
     assert summary["quantity"].tolist() == [
-        "travel_p50", "travel_p95", "travel_p99", "airtime_count", "airtime_mean", "airtime_longest",
+        "travel_p50", "travel_p95", "travel_p99", "airtime_count", "airtime_mean", "airtime_longest", "rim_time",
+        "rim_strikes",
         "bottom_outs", "sprung_natural_frequency", "unsprung_natural_frequency", "sag"]
     assert summary["value"].notna().all()
 
