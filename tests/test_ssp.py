@@ -85,6 +85,7 @@ def packed_fmu(archive, tmp_path):
     return path
 
 
+@pytest.mark.slow     # a whole study
 def test_fmpy_validates_the_system_and_every_parameter_set(archive):
     ssd = read_ssd(str(archive), validate=True)
     (component,) = ssd.system.elements
@@ -96,6 +97,7 @@ def test_fmpy_validates_the_system_and_every_parameter_set(archive):
         assert read_ssv(str(archive), resource=f"resources/{name}.ssv", validate=True).name == name
 
 
+@pytest.mark.slow     # a whole study
 def test_each_set_is_table2s_design_in_si_units_with_the_studys_constants(study, archive):
     problem = StudyFolder(study).problem
     bests = table2(load_study(study))
@@ -111,6 +113,7 @@ def test_each_set_is_table2s_design_in_si_units_with_the_studys_constants(study,
     assert {n: start[n] for n in design.NAMES} == design.to_fmu_parameters(problem.start)
 
 
+@pytest.mark.slow     # a whole study
 def test_the_verdict_of_each_design_is_in_its_sets_description_and_annotation(study, archive):
     bests = table2(load_study(study))
     with zipfile.ZipFile(archive) as z:
@@ -124,6 +127,7 @@ def test_the_verdict_of_each_design_is_in_its_sets_description_and_annotation(st
             assert tuning.get("run_id") == row["run_id"]
 
 
+@pytest.mark.slow     # a whole study
 def test_the_terrain_resource_is_the_trace_seeds_table(study, archive):
     settings = StudyFolder(study).problem.settings
     with zipfile.ZipFile(archive) as z:
@@ -134,6 +138,7 @@ def test_the_terrain_resource_is_the_trace_seeds_table(study, archive):
     assert np.array_equal(table[:, 0], time) and np.array_equal(table[:, 1], height)
 
 
+@pytest.mark.slow     # a whole study
 def test_the_packed_fmu_is_the_built_one_plus_the_table(fmu_path, archive):
     with zipfile.ZipFile(fmu_path) as built, zipfile.ZipFile(archive) as z:
         with zipfile.ZipFile(io.BytesIO(z.read(ssp.FMU_ENTRY))) as packed:
@@ -141,12 +146,14 @@ def test_the_packed_fmu_is_the_built_one_plus_the_table(fmu_path, archive):
             assert all(packed.read(n) == built.read(n) for n in built.namelist())
 
 
+@pytest.mark.slow     # a whole study
 def test_the_same_study_gives_a_byte_identical_archive(study, archive, tmp_path):
     again = tmp_path / "again.ssp"
     assert cli.main(["ssp", str(study), "--out", str(again)]) == 0
     assert again.read_bytes() == archive.read_bytes()
 
 
+@pytest.mark.slow     # a whole study
 def test_the_terrain_file_binding_rides_the_studys_table(study, archive, fmu_path, tmp_path):
     """The set as written, String included, run by fmpy's simulate_fmu on the packed FMU: the
     relative terrain_file resolves in its resources and rides exactly as the study's table."""
@@ -163,6 +170,7 @@ def test_the_terrain_file_binding_rides_the_studys_table(study, archive, fmu_pat
         assert from_archive[-1]["int_a1_sq"] == direct[-1]["int_a1_sq"] > 0
 
 
+@pytest.mark.slow     # a whole study
 def test_simulate_ssp_runs_each_set_as_the_fmu_runs_directly(archive, fmu_path):
     """fmpy's simulate_ssp sets no String parameter, so the ground comes in through the
     system's y_ground input; it reaches the component one communication step late (fmpy
@@ -189,6 +197,7 @@ def test_simulate_ssp_runs_each_set_as_the_fmu_runs_directly(archive, fmu_path):
     assert len(set(results.values())) > 1, "the sets differ, so must the rides"
 
 
+@pytest.mark.slow     # a whole study
 def test_designs_exports_each_row_named_by_run_id_or_row(study, tmp_path):
     out = tmp_path / "runs.ssp"
     assert cli.main(["ssp", "--designs", str(study / "runs.csv"), "--out", str(out)]) == 0
@@ -203,6 +212,7 @@ def test_designs_exports_each_row_named_by_run_id_or_row(study, tmp_path):
     assert "not judged" in xml
 
 
+@pytest.mark.slow     # a whole study
 def test_fmi_version_3_packs_the_fmi3_fmu(study, fmu3_path, tmp_path):
     out = tmp_path / "fmi3.ssp"
     assert cli.main(["ssp", str(study), "--fmi-version", "3", "--fmu", str(fmu3_path), "--out", str(out)]) == 0
@@ -214,6 +224,7 @@ def test_fmi_version_3_packs_the_fmi3_fmu(study, fmu3_path, tmp_path):
             read_ssv(str(out), resource=f"resources/{name}.ssv", validate=True)
 
 
+@pytest.mark.slow     # a whole study
 def test_errors_are_one_line(study, tmp_path, capsys, fmu3_path):
     assert "not a study folder" in one_error_line(capsys, "ssp", tmp_path, "--out", tmp_path / "x.ssp")
     unreported = tmp_path / "unreported"
