@@ -184,11 +184,12 @@ static int contains_bom(const char *text, size_t length)
 static int parse_line(Parser *p, TerrainTable *table, const char *text, size_t length)
 {
     if (length > 0 && text[length - 1] == '\r') length--;  /* CRLF line end */
-    if (length > MAX_LINE) return fail(p, "line longer than %d characters; is this a CSV table?", MAX_LINE);
+    /* A NUL first: a binary or UTF-16 file is named as such, not blamed on a long line. */
     const char *nul = memchr(text, '\0', length);
     if (nul)
         return fail(p, "NUL byte at column %zu; the file is binary or UTF-16: save it as "
                     "plain ASCII or UTF-8 text", (size_t)(nul - text) + 1);
+    if (length > MAX_LINE) return fail(p, "line longer than %d characters; is this a CSV table?", MAX_LINE);
     if (contains_bom(text, length))
         return fail(p, "a UTF-8 byte-order mark is allowed only at the start of the file; remove it");
     char line[MAX_LINE + 1];

@@ -206,9 +206,9 @@ def _run_study(study, args) -> int:
           f"{len(study.settings.seeds)} terrain seeds{speeds}, {where}", file=sys.stderr)
     started = time.perf_counter()
     with _executor(study, scheduler, workers) as executor:
-        study.execute(executor, progress=False if args.no_progress else None)
+        study.execute(executor, progress=False if args.no_progress else None, run_bars=args.run_bars)
     print(f"finished in {time.perf_counter() - started:.1f} s; results in {study.directory}/", file=sys.stderr)
-    return _report(study.directory)
+    return _report(study.directory, quiet=args.no_progress)
 
 
 def _executor(study, scheduler: str, workers):
@@ -222,9 +222,14 @@ def _executor(study, scheduler: str, workers):
     return tasks.make_pool(study.settings, study.terrain_dir, fmu, workers)
 
 
-def _report(directory: Path) -> int:
+def _report(directory: Path, quiet: bool = False) -> int:
     from . import reports
+    started = time.perf_counter()
+    if not quiet:
+        print(f"writing the reports of {directory} ...", file=sys.stderr, flush=True)
     paths = reports.write_reports(directory)
+    if not quiet:
+        print(f"reports written in {time.perf_counter() - started:.1f} s", file=sys.stderr)
     table = Path(directory) / "reports" / "table1.md"
     if table.exists():
         print(table.read_text())
@@ -233,7 +238,7 @@ def _report(directory: Path) -> int:
 
 
 def command_report(args) -> int:
-    return _report(Path(args.study))
+    return _report(Path(args.study), quiet=True)      # the command is the writing: no line about it
 
 
 def command_compare(args) -> int:
@@ -343,7 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--scheduler", help="score on Dask: tcp://HOST:PORT, or local:N for a LocalCluster "
                                          "of N workers (needs `pip install -e '.[dask]'`)")
     run.add_argument("--resume", metavar="DIR", help="continue the killed study in DIR")
-    run.add_argument("--no-progress", action="store_true", help="no progress bars")
+    run.add_argument("--no-progress", action="store_true",
+                     help="no progress: no bar on a terminal, no progress lines off it")
+    run.add_argument("--run-bars", action="store_true", help="on a terminal, a bar per run below the study's")
     run.set_defaults(handler=command_run)
 
     rep = commands.add_parser("report", help="regenerate a study's tables and figures from its CSVs")

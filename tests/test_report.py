@@ -485,3 +485,29 @@ def test_runs_that_used_their_budget_count_as_complete_before_runs_csv_exists(tm
     summary = (directory / "reports" / "summary.md").read_text()
     assert "- Runs: 1 complete, 1 in progress" in summary
     assert "| cma_w0.5-0.5_t0 | 2 of 3 | 3.5 |" in summary
+
+
+def _calls(run_id, optimizer, scores, batches, points=None):
+    """evaluations.csv rows of one run: its scores by call, the batch of each call, and the
+    design of each (by default a new one per call)."""
+    rows = []
+    for call, (score, batch) in enumerate(zip(scores, batches), 1):
+        x = design.DEFAULT.copy()
+        x[0] += 0.01 * (points[call - 1] if points else call)
+        rows.append({"run_id": run_id, "optimizer": optimizer, "w_gf": 0.5, "w_rc": 0.5, "trial": 0, "seed": 0,
+                     "call": call, "batch": batch, **dict(zip(design.NAMES, x)), "score": score})
+    return rows
+
+
+def test_runs_that_never_moved_are_named_with_why():
+    from orchestrator.study.reading import run_bests, unmoved_runs
+    evaluations = pd.DataFrame(
+        _calls("pso_w0.5-0.5_t0", "pso", [3.0, 2.0, 4.0, 5.0, 2.5, 2.1], [1, 1, 1, 2, 2, 3], [1, 2, 3, 1, 2, 3])
+        + _calls("gps_w0.5-0.5_t0", "gps", [3.0, 2.9, 2.5, 2.4, 2.6, 2.2], [1, 2, 3, 4, 5, 6])
+        + _calls("asa_w0.5-0.5_t0", "asa", [3.0, 4.0, 5.0, 3.5, 6.0, 7.0], [1, 2, 3, 4, 5, 6])
+        + _calls("cma_w0.5-0.5_t0", "cma", [3.0, 2.0, 1.0, 0.5, 0.4, 0.3, 0.2, 0.1], [1] * 8, [1] * 8))
+    assert unmoved_runs(run_bests(evaluations)) == [      # GPS moved: it is not named
+        "asa_w0.5-0.5_t0: its best is its first call",
+        "cma_w0.5-0.5_t0: its best is a point of its start population; only 1 distinct points in 8 calls",
+        "pso_w0.5-0.5_t0: its best is a point of its start population",
+    ]

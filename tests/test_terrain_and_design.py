@@ -125,3 +125,15 @@ def test_penalty_bounds_are_strict():
     k1 = 6.0
     b_at_limit = 0.2 * 2 * math.sqrt(50 * k1 * 1000) / 1000
     assert design.penalty(design.parse(f"b_RL={b_at_limit!r}")) == pytest.approx(100.0, abs=1e-9)
+
+
+def test_terrain_tables_write_each_number_as_its_shortest_round_trip_decimal(tmp_path):
+    time, height = terrain.table(3)
+    path = terrain.write_table(tmp_path / "t.csv", time, height)
+    lines = path.read_text().splitlines()
+    assert lines[0] == "time,y_ground" and len(lines) == len(time) + 1
+    fields = [line.split(",") for line in lines[1:]]
+    assert [float(t) for t, _ in fields] == time.tolist()          # the very doubles
+    assert [float(h) for _, h in fields] == height.tolist()
+    assert all(h == repr(v) for (_, h), v in zip(fields, height.tolist()))
+    assert fields[1][0] == "0.001"

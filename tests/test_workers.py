@@ -151,3 +151,20 @@ def test_leaving_the_pool_on_an_error_stops_the_running_tasks():
 def test_a_pool_needs_at_least_one_worker(workers):
     with pytest.raises(ValueError, match="at least 1 worker"):
         GuardedPool(workers)
+
+
+def test_a_worker_whose_pool_is_gone_before_it_is_ready_leaves_quietly():
+    """After kill -9 of a study, workers still starting find no one to tell they are ready:
+    they return, with no BrokenPipeError traceback."""
+    import multiprocessing
+    import signal
+
+    from orchestrator.sim.workers import _worker_main
+    pool_end, worker_end = multiprocessing.Pipe()
+    pool_end.close()
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        assert _worker_main(worker_end, None, ()) is None
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        worker_end.close()

@@ -13,7 +13,11 @@ from .. import design
 from .formatting import (bound_text, bullets, display_name, markdown_table, p_text, score_text,
                          weighting_label, weighting_text)
 from .statistics import ALPHA, PairTest, kruskal_wallis, quantile, rank_data, smallest_p_trials, versus_best
-from ..study.reading import bests_of, cell_runs, ordered_optimizers, weightings_of
+from ..study.reading import bests_of, cell_runs, ordered_optimizers, unmoved_runs, weightings_of
+
+UNMOVED_HEADING = ("Runs that never moved (their best is a point of their start population or first "
+                   "call, or under a quarter of their calls are distinct points): their score says "
+                   "little about the optimizer")
 
 UNITS = {p.name: p.unit for p in design.PARAMETERS}
 
@@ -57,7 +61,7 @@ def table1(study_or_bests, rank_method: str = "dense", alpha: float = ALPHA) -> 
     tests, footnotes = _significance(cells, optimizers, rows, best_of, alpha) if trials else ([], [])
     frame = pd.DataFrame([rows[o] for o in optimizers], columns=_table1_columns(weightings))
     markdown = _table1_markdown(frame, weightings, optimizers, trials, rank_method, best_of,
-                                footnotes, alpha)
+                                footnotes, alpha, unmoved_runs(bests))
     return Table1(frame, pd.DataFrame(tests, columns=_TEST_COLUMNS), markdown, trials, rank_method)
 
 
@@ -181,7 +185,7 @@ def _is_true(value) -> bool:
 
 
 def _table1_markdown(frame, weightings, optimizers, trials, rank_method, best_of, footnotes,
-                     alpha) -> str:
+                     alpha, unmoved=()) -> str:
     rows_by = frame.set_index("optimizer")
     header = ["Algorithm [mean rank]"] + [weighting_text(*w) for w in weightings]
     most_trials = {w: max(int(v) for v in frame[f"{weighting_label(*w)}_trials"]) for w in weightings}
@@ -193,6 +197,8 @@ def _table1_markdown(frame, weightings, optimizers, trials, rank_method, best_of
              bullets(_table1_notes(frame, weightings, trials, rank_method, alpha))]
     if footnotes:
         parts.append("Significance tests:\n\n" + bullets(footnotes))
+    if unmoved:
+        parts.append(UNMOVED_HEADING + "\n\n" + bullets(unmoved))
     return "\n\n".join(parts)
 
 

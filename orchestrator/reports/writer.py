@@ -38,7 +38,7 @@ from ..files import naming
 from .figures import (convergence_figures, data_profiles_figure_of_study, final_scores_figure, pareto_figure,
                       trace_figures)
 from .formatting import bullets, display_name, markdown_table, score_text, weighting_text
-from ..study.reading import StudyResults, config_value, load_study
+from ..study.reading import StudyResults, config_value, load_study, unmoved_runs
 from .pareto import pareto_front
 from .profiles import TAUS, study_profiles
 from .tables import Table1, table1, table2, table2_markdown
@@ -125,6 +125,7 @@ def _summary(study: StudyResults, t1: Table1, t2: pd.DataFrame, t2_md: str, conv
     lines = [f"# Study `{study.name}`", "", *_implausible_warning(t2), *_overview(study), ""]
     if len(study.incomplete):
         lines += _incomplete_runs(study)
+    lines += _unmoved_warning(study)
     lines += ["## Table 1: weighted objective values", "", t1.markdown, "",
               "## Table 2: best design points", "", t2_md, "", "## Figures", ""]
     lines += _figure_links(convergence, final_path, traces)
@@ -146,6 +147,16 @@ def _profile_lines(profiles: list[Path]) -> list[str]:
             "tau of the best score any run of that weighting found (a reduction from the start point's "
             "score of at least 1 - tau of the largest reduction), against objective calls; a curve "
             "that is higher earlier is better (docs/reading_results.md, Data profiles)."]
+
+
+def _unmoved_warning(study: StudyResults) -> list[str]:
+    """A note naming every run that never moved, and why."""
+    unmoved = unmoved_runs(study.bests)
+    if not unmoved:
+        return []
+    return ["> **Runs that never moved.** Their best is a point of their start population or first "
+            "call, or under a quarter of their calls are distinct points:", ">",
+            *[f"> - {line}" for line in unmoved], ""]
 
 
 def _implausible_warning(t2: pd.DataFrame) -> list[str]:

@@ -41,10 +41,15 @@ def _worker_main(connection, initializer, initargs):
     try:
         if initializer is not None:
             initializer(*initargs)
+        ready = None
     except BaseException as error:
-        connection.send(f"{type(error).__name__}: {error}")
+        ready = f"{type(error).__name__}: {error}"
+    try:
+        connection.send(ready)               # None: ready
+    except OSError:                          # the pool (a killed study) is gone: leave quietly
         return
-    connection.send(None)                    # ready
+    if ready is not None:
+        return
     while True:
         try:
             message = connection.recv()

@@ -26,7 +26,8 @@ _NUMERIC = ("w_gf", "w_rc", "trial", "seed", "call", "batch", *design.NAMES,
 _REQUIRED = ["run_id", "optimizer", "w_gf", "w_rc", "trial", "call", "score"]
 _BEST_COLUMNS = ["run_id", "optimizer", "w_gf", "w_rc", "trial", "seed", "best_score", "best_call",
                  *design.NAMES, "ground_following", "ride_comfort", "penalty", *RIDE_FACT_COLUMNS,
-                 "plausible", "implausible_reasons", "active_limits", "calls", "last_call", "complete"]
+                 "plausible", "implausible_reasons", "active_limits", "calls", "last_call", "distinct_points",
+                 "best_in_first_batch", "complete"]
 
 
 class NotAStudyError(FileNotFoundError):
@@ -117,8 +118,36 @@ def _run_best(run_id: str, group: pd.DataFrame, finished: set[str], budget: int 
         "implausible_reasons": str(best.get("implausible_reasons", "")),
         "active_limits": "",
         "calls": int(len(group)), "last_call": last_call,
+        "distinct_points": int(len(group.drop_duplicates(list(design.NAMES)))),
+        "best_in_first_batch": "batch" in group and best["batch"] == first["batch"],
         "complete": run_id in finished or (budget is not None and last_call >= budget),
     }
+
+
+UNMOVED_SHARE = 0.25      # a run whose distinct points are fewer than this share of its calls
+
+
+def unmoved_reasons(run) -> list[str]:
+    """Why a run (a row of run_bests) never moved, if it did not: its best is a point of its
+    start population or first call, or its distinct points are under a quarter of its calls."""
+    reasons = []
+    if run["best_in_first_batch"] and run["calls"] > 1:
+        reasons.append("its best is its first call" if run["best_call"] == 1 else
+                       "its best is a point of its start population")
+    if run["distinct_points"] < UNMOVED_SHARE * run["calls"]:
+        why = " (in a short budget its swarm's sweeps repeat the same points)" if run["optimizer"] == "pso" else ""
+        reasons.append(f"only {run['distinct_points']} distinct points in {run['calls']} calls{why}")
+    return reasons
+
+
+def unmoved_runs(bests: pd.DataFrame) -> list[str]:
+    """'<run_id>: <why>' for every run that never moved."""
+    lines = []
+    for _, run in bests.iterrows():
+        reasons = unmoved_reasons(run)
+        if reasons:
+            lines.append(f"{run['run_id']}: {'; '.join(reasons)}")
+    return lines
 
 
 def run_bests(evaluations: pd.DataFrame, runs: pd.DataFrame | None = None,

@@ -165,12 +165,13 @@ class Study:
 
     # ---- running -------------------------------------------------------------------------
 
-    def execute(self, executor: Executor, progress: bool | None = None) -> list[dict]:
-        """Carry out (or finish) every run; returns the runs.csv rows."""
+    def execute(self, executor: Executor, progress: bool | None = None, run_bars: bool = False) -> list[dict]:
+        """Carry out (or finish) every run; returns the runs.csv rows. progress: None to show it
+        as fits the terminal, False for none (study/progress.py); run_bars adds one bar per run."""
         runs = self._restored if self._restored is not None else self._restore()
         self._restored = None
         self._rewrite(runs)
-        bar = StudyProgress(runs, self.budget, enabled=progress)
+        bar = StudyProgress(runs, self.budget, enabled=progress, run_bars=run_bars)
         in_flight: dict[tuple, Future] = {}
         try:
             with results.CsvLog(self.evaluations_path, self.columns) as log:
@@ -180,8 +181,10 @@ class Study:
                         if run.batch is None:
                             self._ask(run, executor, in_flight)
                     for run in [r for r in waiting if r.batch is not None and self._answered(r)]:
+                        told = len(run.batch)
                         self._tell(run, log)
                         bar.update(run)
+                        bar.count(told)
                     waiting = [r for r in waiting if not r.search.done]
                     if in_flight and not any(r.batch is not None and self._answered(r) for r in waiting):
                         self._collect(in_flight, bar)

@@ -103,12 +103,15 @@ def describe(spec: TerrainSpec, seed: int | None = None) -> str:
 
 
 def write_table(path: str | Path, time: np.ndarray, height: np.ndarray) -> Path:
-    """Write the CSV the FMU reads (`time,y_ground`), with round-trip precision."""
+    """Write the CSV the FMU reads (`time,y_ground`), each number as the shortest decimal that
+    reads back to the same double (0.003, not 0.0030000000000000001), as every CSV here."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = np.column_stack((time, height))
-    with naming(path):      # numpy's failed writes name no file
-        np.savetxt(path, data, delimiter=",", header="time,y_ground", comments="", fmt="%.17g")
+    lines = [f"{t!r},{h!r}\n" for t, h in zip(np.asarray(time, dtype=float).tolist(),
+                                              np.asarray(height, dtype=float).tolist())]
+    with naming(path), open(path, "w", encoding="ascii", newline="") as f:
+        f.write("time,y_ground\n")
+        f.writelines(lines)
     return path
 
 

@@ -118,6 +118,13 @@ def test_a_nul_byte_is_an_error_naming_the_line(instance, tmp_path):
     assert "line 2: NUL byte at column 4" in inst.log_text()
 
 
+def test_a_long_binary_line_is_named_by_its_nul_byte_not_its_length(instance, tmp_path):
+    """A UTF-16 or binary file has long 'lines' full of NULs: the NUL is the problem to name."""
+    status, inst = start_on(instance, tmp_path, b"0,0\n" + b"1\x00," * 200 + b"\n2,2\n")
+    assert status == ERROR
+    assert "line 2: NUL byte at column 2" in inst.log_text() and "longer than" not in inst.log_text()
+
+
 def test_a_carriage_return_inside_a_line_does_not_hide_the_rest(instance, tmp_path):
     status, inst = start_on(instance, tmp_path, b"0,0\r\n1,1\r5\r\n2,2\r\n")
     assert status == ERROR
