@@ -15,3 +15,13 @@ def naming(path: str | Path):
         if error.filename is None and error.errno is not None:
             raise OSError(error.errno, error.strerror, str(path)) from error
         raise
+
+
+def read_csv_exact(path, **options):
+    """pandas.read_csv with every float read back exactly as written (repr round trip), so a
+    design read from a results file scores as it did. pandas 3 parses so by default; pandas 2's
+    default parser may be an ulp off, and its round-trip parser is asked for by name."""
+    import pandas as pd
+    if int(pd.__version__.split(".")[0]) < 3:
+        options.setdefault("float_precision", "round_trip")
+    return pd.read_csv(path, **options)

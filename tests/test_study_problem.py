@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from orchestrator import cli
+from orchestrator.files import read_csv_exact
 from orchestrator.study import config
 from orchestrator.study.folder import StudyFolder, find_study
 
@@ -88,7 +89,7 @@ def scored_as_the_command_scores(argv, terrain_dir):
 @pytest.mark.parametrize("kind", ["paper", "constrained"])
 def test_every_table2_row_is_reproduced_from_the_study_and_from_its_csv(studies, kind, tmp_path):
     directory = studies[kind]
-    table2 = pd.read_csv(directory / "reports" / "table2.csv", float_precision="round_trip")
+    table2 = read_csv_exact(directory / "reports" / "table2.csv")
     assert len(table2) == 3
     for _, row in table2.iterrows():
         weighting = f"{row['w_gf']:g},{row['w_rc']:g}"
@@ -102,7 +103,7 @@ def test_every_table2_row_is_reproduced_from_the_study_and_from_its_csv(studies,
 @pytest.mark.parametrize("kind", ["paper", "constrained"])
 def test_simulate_of_a_study_prints_and_writes_the_studys_numbers(studies, kind, tmp_path, capsys):
     directory = studies[kind]
-    table2 = pd.read_csv(directory / "reports" / "table2.csv", float_precision="round_trip")
+    table2 = read_csv_exact(directory / "reports" / "table2.csv")
     row = table2.iloc[1]
     status, printed, err = run(capsys, "simulate", "--study", directory, "--weighting", "0.5,0.5",
                                "--out", tmp_path / "out")
@@ -116,7 +117,7 @@ def test_simulate_of_a_study_prints_and_writes_the_studys_numbers(studies, kind,
 
 def test_a_design_from_the_studys_evaluations_is_scored_on_the_studys_problem(studies, tmp_path, capsys):
     directory = studies["constrained"]
-    evaluations = pd.read_csv(directory / "evaluations.csv", float_precision="round_trip")
+    evaluations = read_csv_exact(directory / "evaluations.csv")
     number = int(evaluations.index[evaluations["w_gf"] == 0.5][3])     # --row counts from 0
     row = evaluations.iloc[number]
     status, printed, err = run(capsys, "simulate", "--from-csv", directory / "evaluations.csv", "--row", number,

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design
+from ..files import read_csv_exact
 from ..problem import weighting_text
 from ..study.reading import OPTIMIZER_ORDER, load_study
 from ..study.folder import StudyFolder
@@ -42,7 +43,7 @@ def _runs_of_study(directory: Path) -> pd.DataFrame:
     runs_path = directory / "runs.csv"
     if runs_path.is_file():
         try:
-            runs = pd.read_csv(runs_path, float_precision="round_trip")
+            runs = read_csv_exact(runs_path)
         except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as error:
             raise ValueError(f"'{directory}': cannot read runs.csv ({error})") from None
         needed = ["run_id", "optimizer", "w_gf", "w_rc", "best_score", *design.NAMES]
@@ -119,7 +120,7 @@ def read_design_csv(path: Path, keep: tuple[str, ...] = ()) -> pd.DataFrame:
     columns named in keep follow, as the file has them (empty where it has none)."""
     path = Path(path)
     try:
-        table = pd.read_csv(path, float_precision="round_trip")
+        table = read_csv_exact(path)
     except pd.errors.EmptyDataError:
         raise ValueError(f"'{path}' is empty: a tunings CSV has a header with the design columns "
                          f"{', '.join(design.NAMES)} and one row per tuning") from None

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design, limits
+from ..files import read_csv_exact
 from ..problem import TuningProblem
 from ..study import config as study_config
 from ..study.folder import StudyFolder
@@ -181,7 +182,7 @@ def config_value(config: dict, key: str, sections=("study", "optimizers", "optim
 
 def _read_csv(path: Path) -> pd.DataFrame:
     try:
-        return pd.read_csv(path, on_bad_lines="skip", keep_default_na=True, float_precision="round_trip",
+        return read_csv_exact(path, on_bad_lines="skip", keep_default_na=True,
                            dtype={"failed_seeds": str, "reason": str, "implausible_reasons": str})
     except pd.errors.EmptyDataError:
         return pd.DataFrame()
