@@ -244,11 +244,14 @@ def command_report(args) -> int:
 def command_compare(args) -> int:
     from .analysis import compare
     from .reports import comparison
-    seeds = (args.seeds or tuple(range(101, 121))) if args.rescore else None
+    from .study import config
     if args.seeds and not args.rescore:
         raise ValueError("--seeds chooses the terrain for --rescore: add --rescore")
+    problem = config.problem_of(config.load(args.config)) if args.config else None
+    default_seeds = problem.settings.seeds if problem else tuple(range(101, 121))
+    seeds = (args.seeds or default_seeds) if args.rescore else None
     result = compare.compare_tunings(args.inputs, Path(args.out), rescore_seeds=seeds, fmu_path=args.fmu,
-                                     workers=args.workers, all_runs=args.all_runs)
+                                     workers=args.workers, all_runs=args.all_runs, problem=problem)
     comparison.write_comparison(result)
     print(comparison.format_comparison(result))
     return 0
@@ -360,7 +363,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_ = commands.add_parser("compare", help="tunings from saved results side by side")
     cmp_.add_argument("inputs", nargs="+", help="study folders or CSV files with design columns")
     cmp_.add_argument("--rescore", action="store_true", help="score every tuning on fresh terrain seeds")
-    cmp_.add_argument("--seeds", type=parse_seeds, help="seeds for --rescore (default 101-120)")
+    cmp_.add_argument("--seeds", type=parse_seeds, help="seeds for --rescore (default 101-120, or those of --config)")
+    cmp_.add_argument("--config", help="score and judge on this config's problem (terrain, speeds, seeds, "
+                                       "limits), as a study of it would; default: the first study's")
     cmp_.add_argument("--all-runs", action="store_true", help="every run of a study, not only each "
                                                                "weighting's best")
     cmp_.add_argument("--out", default="results/compare", help="output folder (default: %(default)s)")

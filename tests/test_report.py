@@ -511,3 +511,33 @@ def test_runs_that_never_moved_are_named_with_why():
         "cma_w0.5-0.5_t0: its best is a point of its start population; only 1 distinct points in 8 calls",
         "pso_w0.5-0.5_t0: its best is a point of its start population",
     ]
+
+
+def test_reweighted_finds_the_point_another_run_asked(tmp_path):
+    """The [0.5, 0.5] run asked a point whose RC beats the [0, 1] run's best under [0, 1]."""
+    from orchestrator.reports import reweighted
+    directory = tmp_path / "study"
+    directory.mkdir()
+    rows = []
+    for run_id, (w_gf, w_rc), points in (
+            ("gps_w0.5-0.5_t0", (0.5, 0.5), [(0.10, 7.0, 0.0), (0.30, 5.0, 0.0), (0.05, 6.0, 0.0)]),
+            ("gps_w0-1_t0", (0.0, 1.0), [(0.20, 6.5, 0.0), (0.25, 5.5, 0.0), (0.40, 5.0, 1.0)])):
+        for call, (gf, rc, penalty) in enumerate(points, 1):
+            x = design.DEFAULT.copy()
+            x[0] += 0.1 * call + (0.01 if w_gf == 0 else 0.0)
+            rows.append({"run_id": run_id, "optimizer": "gps", "w_gf": w_gf, "w_rc": w_rc, "trial": 0, "seed": 0,
+                         "call": call, "batch": call, **dict(zip(design.NAMES, x)), "ground_following": gf,
+                         "ride_comfort": rc, "penalty": penalty, "score": w_gf * gf + w_rc * rc + penalty,
+                         "failed": False, "plausible": True, "implausible_reasons": ""})
+    pd.DataFrame(rows).to_csv(directory / "evaluations.csv", index=False)
+    (directory / "config.toml").write_text('[study]\nname = "r"\nbudget = 3\noptimizers = ["gps"]\n'
+                                           'weightings = [[0.5, 0.5], [0.0, 1.0]]\n')
+    table = reweighted.reweighted(reports.load_study(directory)).set_index("weighting")
+    under_rc = table.loc["[0.0, 1.0]"]
+    assert (under_rc["run_id"], under_rc["call"], under_rc["score"]) == ("gps_w0.5-0.5_t0", 2, 5.0)
+    assert under_rc["own_best_score"] == 5.5 and under_rc["beats_own_runs"]
+    own = table.loc["[0.5, 0.5]"]
+    assert (own["run_id"], own["call"], own["beats_own_runs"]) == ("gps_w0.5-0.5_t0", 2, False)
+    assert reweighted.summary_lines(table.reset_index()) == [
+        "- [0.0, 1.0]: the point gps_w0.5-0.5_t0 asked at call 2 scores 5 under it, better than its own "
+        "runs' best 5.5 (gps_w0-1_t0)"]

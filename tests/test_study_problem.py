@@ -181,3 +181,15 @@ def test_the_folder_is_the_one_reader_of_a_studys_config(studies):
     assert folder.config == config.load(studies["constrained"] / "config.toml")
     assert folder.problem.constrained and folder.problem.settings.seeds == (2, 3)
     assert folder.problem.weightings == ((1.0, 0.0), (0.5, 0.5), (0.0, 1.0))
+
+
+def test_compare_rescored_on_a_studys_config_scores_as_the_study_did(studies, tmp_path, capsys):
+    directory = studies["constrained"]
+    status, _, err = run(capsys, "compare", directory, "--rescore", "--config", directory / "config.toml",
+                         "--out", tmp_path / "cmp")
+    assert status == 0, err
+    table = read_csv_exact(tmp_path / "cmp" / "comparison.csv")
+    assert len(table) == 3
+    for _, row in table.iterrows():
+        assert math.isclose(row["rescored_score"], row["saved_score"], rel_tol=1e-12)
+    assert table["active_limits"].notna().any()      # judged by the config's [constraints]

@@ -41,6 +41,7 @@ from .formatting import bullets, display_name, markdown_table, score_text, weigh
 from ..study.reading import StudyResults, config_value, load_study, unmoved_runs
 from .pareto import pareto_front
 from .profiles import TAUS, study_profiles
+from . import reweighted
 from .tables import Table1, table1, table2, table2_markdown
 
 
@@ -80,9 +81,23 @@ def _write_all(study: StudyResults, out: Path, rank_method: str) -> list[Path]:
     written += front
     profiles = _write_profiles(study, t1, out, notes)
     written += profiles
+    best_per_weighting = _write_reweighted(study, out, notes)
+    written += [out / "reweighted.csv"] if best_per_weighting else []
     written.append(_write(out / "summary.md", _summary(study, t1, t2, t2_md, convergence, final_path,
-                                                      traces, front, profiles, notes)))
+                                                      traces, front, profiles, notes, best_per_weighting)))
     return written
+
+
+def _write_reweighted(study: StudyResults, out: Path, notes: list[str]) -> list[str]:
+    """reweighted.csv, and the summary's lines about it ([] when the rows cannot say)."""
+    needed = ("ground_following", "ride_comfort", "penalty")
+    if any(c not in study.evaluations for c in needed):
+        notes.append("evaluations.csv lacks GF, RC or the penalty: no reweighted.csv")
+        return []
+    table = reweighted.reweighted(study)
+    table.to_csv(out / "reweighted.csv", index=False)
+    lines = reweighted.summary_lines(table)
+    return lines or ["- Each weighting's own runs found the best of all the study's points under it."]
 
 
 def _write_profiles(study: StudyResults, t1: Table1, out: Path, notes: list[str]) -> list[Path]:
@@ -121,7 +136,7 @@ def _write_table1(study: StudyResults, t1: Table1, out: Path) -> list[Path]:
 # --------------------------------------------------------------------------- summary.md
 
 def _summary(study: StudyResults, t1: Table1, t2: pd.DataFrame, t2_md: str, convergence, final_path,
-             traces, front, profiles, notes) -> str:
+             traces, front, profiles, notes, best_per_weighting=()) -> str:
     lines = [f"# Study `{study.name}`", "", *_implausible_warning(t2), *_overview(study), ""]
     if len(study.incomplete):
         lines += _incomplete_runs(study)
@@ -132,6 +147,11 @@ def _summary(study: StudyResults, t1: Table1, t2: pd.DataFrame, t2_md: str, conv
     if front:
         lines.append(f"- Trade-off between ground following and ride comfort (plausible points): "
                      f"[pareto.png](pareto.png), [pareto.csv](pareto.csv)")
+    if best_per_weighting:
+        lines += ["", "## The study's best per weighting", "",
+                  "[reweighted.csv](reweighted.csv): for each weighting, the best of every point the study "
+                  "evaluated (any run's), scored under that weighting with its penalty.", "",
+                  *best_per_weighting]
     if profiles:
         lines += ["", "## Data profiles", "", *_profile_lines(profiles)]
     lines += ["", "## Calls", "", *_calls(study)]
