@@ -177,15 +177,9 @@ class TuningProblem:
         """Whether [constraints] limits add to the penalty (beyond the damping ratios)."""
         return self.settings.constraint_limits.any
 
-    def score(self, ground_following: float, ride_comfort: float, penalty: float, failed: bool,
-              weights) -> float:
-        return weighted_score(ground_following, ride_comfort, penalty, failed, weights)
-
-    def judge(self, x, facts: limits.RideFacts) -> tuple[bool, str, str]:
-        """(plausible, the rules it breaks, the [constraints] limits it sits on) of design x."""
-        broken = limits.violation_reasons(limits.checks(self.settings.plausibility, x, facts))
-        active = limits.active_limits(limits.checks(self.settings.constraint_limits, x, facts))
-        return not broken, broken, active
+    def active_limits(self, x, facts: limits.RideFacts) -> str:
+        """The [constraints] limits design x sits on (within 1 %) or beyond: 'sag <= 35 %; ...'."""
+        return limits.active_limits(limits.checks(self.settings.constraint_limits, x, facts))
 
     def describe(self) -> str:
         """One line: the terrain seeds, terrain, speeds, solver and the limits in force."""

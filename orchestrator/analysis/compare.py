@@ -242,7 +242,7 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
     table["implausible_reasons"] = [point.implausible_reasons for point in judged]
     if scoring.constraint_limits.any:
         judge = dataclasses.replace(problem, settings=scoring)
-        table[ACTIVE_LIMITS_COLUMN] = [judge.judge(x, point.facts)[2] for x, point in zip(points, judged)]
+        table[ACTIVE_LIMITS_COLUMN] = [judge.active_limits(x, point.facts) for x, point in zip(points, judged)]
 
     if rescore_seeds is not None:
         rows = []

@@ -53,7 +53,7 @@ def simulate_design(x, problem: TuningProblem, terrain_dir: str | Path, trace_se
     if static:
         summary = {**rider.static_summary(x, static, problem.settings.model.m1),
                    **rider.event_summary(point.rides), **rider.traced_summary(list(traces.values()))}
-    active = "" if point.failed else problem.judge(x, point.facts)[2]
+    active = "" if point.failed else problem.active_limits(x, point.facts)
     report = SimulationReport(point, problem, static, traces, summary, active, measured=measured)
     report.telemetry = design_telemetry(report)
     return report

@@ -1,6 +1,7 @@
-"""The figures of a study's report: the convergence of every optimizer for each weighting,
-the final best scores, and the run figures of each weighting's best design from its trace
-in traces/ (drawn by orchestrator.plots)."""
+"""The figures of a study's report, from its files alone: the convergence of every optimizer
+for each weighting, the final best scores, the GF-RC trade-off, the data profiles, and each
+weighting's best design's ride figures (run_figures.py) and telemetry sheet
+(telemetry_sheet.py) from the traces the study recorded in traces/."""
 from __future__ import annotations
 
 import dataclasses
@@ -147,7 +148,7 @@ def pareto_figure(study: StudyResults, front: pd.DataFrame, t2: pd.DataFrame, pa
 def profile_styles(profiles: pd.DataFrame) -> dict[str, dict]:
     """Per label of the profiles (which have the columns label and optimizer), the colour and
     line style of its curve: one colour per optimizer, those of the convergence and
-    final-score figures (the palette of orchestrator.plots in the optimizers' order), and,
+    final-score figures (the palette of reports/style.py in the optimizers' order), and,
     when labels add something to the optimizer's name ("CMA (tuned)"), one line style per
     such addition."""
     from ..study.reading import ordered_optimizers

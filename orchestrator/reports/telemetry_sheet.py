@@ -1,5 +1,5 @@
 """The telemetry sheet: a design's simulated runs drawn the way ShockWiz, BYB or Sufni draw
-a recorded ride, from a :class:`~orchestrator.telemetry.Telemetry`.
+a recorded ride, from a :class:`~orchestrator.analysis.telemetry.Telemetry`.
 
 - :func:`telemetry_figure` / :func:`plot_telemetry`  one design, optionally over a measured
   ride: (a) travel histogram with sag and stroke limits, (b) velocity histogram with the

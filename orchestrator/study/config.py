@@ -412,14 +412,6 @@ def problem_of(c: dict) -> TuningProblem:
                          start=tuple(s["start"]), space=search_space(c), trace_seed=s["trace_seed"])
 
 
-def section_limits(c: dict, section: str) -> limits.Limits:
-    """The ride limits of a config's [constraints] or [plausibility], defaults filled in (a
-    study saved before limits existed has no constraint limits and the default rules)."""
-    given = c.get(section) if isinstance(c.get(section), dict) else {}
-    return _limits_of({key: check(f"{section}.{key}", given.get(key, default))
-                       for key, (default, check) in SCHEMA[section].items()})
-
-
 # ---- Saving ----------------------------------------------------------------------------
 
 def _toml_value(value) -> str:

@@ -316,4 +316,4 @@ def _active_limits(best: pd.Series, problem: TuningProblem) -> str:
     if not problem.constrained or not math.isfinite(best["best_score"]):
         return ""
     facts = limits.RideFacts(**{name: best[name] for name in RIDE_FACT_COLUMNS}, duration=problem.settings.duration)
-    return problem.judge([best[n] for n in design.NAMES], facts)[2]
+    return problem.active_limits([best[n] for n in design.NAMES], facts)
