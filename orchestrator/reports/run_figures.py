@@ -184,6 +184,16 @@ def plot_positions(trace: pd.DataFrame, path: str | Path, title: str | None = No
 
 # --------------------------------------------------------------------------- Fig. 3
 
+def _limits_showing(values: np.ndarray, low: float, high: float, margin: float) -> tuple[float, float]:
+    """Axis limits over the finite values that always show [low, high] (the reference lines),
+    widened by margin of the span."""
+    finite = values[np.isfinite(values)]
+    low = min(float(finite.min()), low) if finite.size else low
+    high = max(float(finite.max()), high) if finite.size else high
+    pad = margin * (high - low)
+    return low - pad, high + pad
+
+
 def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None = None) -> Figure:
     """Suspension travel, tire height and the spring multipliers (the paper's Fig. 3) as a
     Figure; fig.axes are the panels (a)-(c) on a common time axis.
@@ -210,11 +220,7 @@ def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None =
     ax.plot(t, travel, color=style.X1, lw=1.4, label="suspension travel $-100\\,x_1$")
     ax.axhline(0.0, color=style.X1, lw=1.0, ls="--", label="full extension (0 %)")
     ax.axhline(100.0, color=style.X1, lw=1.0, ls=":", label="full compression (100 %)")
-    finite = travel[np.isfinite(travel)]
-    low = min(float(finite.min()) if finite.size else 0.0, 0.0)
-    high = max(float(finite.max()) if finite.size else 100.0, 100.0)
-    margin = 0.05 * (high - low)
-    ax.set_ylim(low - margin, high + margin)
+    ax.set_ylim(*_limits_showing(travel, 0.0, 100.0, 0.05))
     ax.set_ylabel("Travel [% of stroke]")
     ax.set_title("(a) suspension travel (0 % extended, 100 % fully compressed)", loc="left",
                  fontsize="medium")
@@ -223,11 +229,7 @@ def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None =
     ax_tire.plot(t, x2, color=style.X2, lw=1.2, label="tire height $x_2$")
     ax_tire.axhline(1.0, color=style.X2, lw=1.0, ls="--", label="unloaded contact $x_2 = 1$")
     ax_tire.axhline(0.0, color=style.RIM, lw=1.0, ls=":", label="$x_2 = 0$: rim on the ground")
-    finite = x2[np.isfinite(x2)]
-    low = min(float(finite.min()) if finite.size else 0.0, 0.0)
-    high = max(float(finite.max()) if finite.size else 1.0, 1.0)
-    margin = 0.08 * (high - low)
-    ax_tire.set_ylim(low - margin, high + margin)
+    ax_tire.set_ylim(*_limits_showing(x2, 0.0, 1.0, 0.08))
     ax_tire.set_ylabel("Tire height $x_2$ [-]")
     ax_tire.set_title("(b) normalized tire height (1 unloaded, 0 rim on the ground)", loc="left",
                       fontsize="medium")
