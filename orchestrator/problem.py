@@ -86,6 +86,16 @@ def weighting_text(w_gf: float, w_rc: float) -> str:
     return f"[{_one_decimal(w_gf)}, {_one_decimal(w_rc)}]"
 
 
+def numbered_repeats(names, mark: str = " #") -> list[str]:
+    """Names made unique in order: a repeat gets its count ('gps', 'gps #2', 'gps #3')."""
+    seen: dict[str, int] = {}
+    unique = []
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        unique.append(name if seen[name] == 1 else f"{name}{mark}{seen[name]}")
+    return unique
+
+
 def ride_name(seed: int, speed: float, speeds) -> str:
     """One simulated ride: 'seed 3', or 'seed 3 at 8 m/s' when speeds are set."""
     return f"seed {seed} at {speed:g} m/s" if speeds else f"seed {seed}"

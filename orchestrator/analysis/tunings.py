@@ -17,7 +17,7 @@ import pandas as pd
 
 from .. import design
 from ..files import read_csv_exact
-from ..problem import weighting_text
+from ..problem import numbered_repeats, weighting_text
 from ..study.reading import OPTIMIZER_ORDER, load_study
 from ..study.folder import StudyFolder
 
@@ -188,12 +188,7 @@ def load_tunings(inputs, all_runs: bool = False) -> pd.DataFrame:
         else:
             raise FileNotFoundError(f"'{item}': no such study directory or CSV file")
     table = pd.concat(frames, ignore_index=True)
-    seen: dict[str, int] = {}
-    labels = []
-    for label in table["label"]:
-        seen[label] = seen.get(label, 0) + 1
-        labels.append(label if seen[label] == 1 else f"{label} #{seen[label]}")
-    table["label"] = labels
+    table["label"] = numbered_repeats(table["label"])
     return table
 
 

@@ -46,6 +46,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design
+from ..problem import numbered_repeats
 from .formatting import display_name, weighting_text
 from ..study.reading import StudyResults, ordered_optimizers, weightings_of
 
@@ -84,13 +85,7 @@ def hyperparameter_preset(config: dict) -> str:
 def study_labels(presets: list[str], names: list[str]) -> list[str]:
     """The label suffix of each of several studies: its preset, or its name when another
     study has the same preset (then "#2", "#3" ... when names repeat as well)."""
-    suffixes = [name if presets.count(preset) > 1 else preset for preset, name in zip(presets, names)]
-    seen: dict[str, int] = {}
-    unique = []
-    for suffix in suffixes:
-        seen[suffix] = seen.get(suffix, 0) + 1
-        unique.append(suffix if seen[suffix] == 1 else f"{suffix} #{seen[suffix]}")
-    return unique
+    return numbered_repeats([name if presets.count(preset) > 1 else preset for preset, name in zip(presets, names)])
 
 
 def _label_order(table: pd.DataFrame) -> list[str]:

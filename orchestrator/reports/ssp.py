@@ -22,7 +22,7 @@ import pandas as pd
 
 from .. import design, terrain
 from ..analysis.tunings import read_design_csv
-from ..problem import START_MODES, EvaluationSettings, TuningProblem, format_seed_list
+from ..problem import START_MODES, EvaluationSettings, TuningProblem, format_seed_list, numbered_repeats
 from ..study import config as study_config
 from ..study.folder import StudyFolder, find_study
 from .formatting import weighting_label, weighting_text
@@ -173,7 +173,7 @@ def csv_export(path: str | Path, study_dir: str | Path | None = None) -> Export:
     table = read_design_csv(path, keep=VERDICT_COLUMNS)
     folder = _study_folder(study_dir) if study_dir else find_study(path)
     problem = folder.problem if folder else study_config.problem_of(study_config.load(None))
-    names = _unique(_file_name(label, i) for i, label in enumerate(table["label"]))
+    names = numbered_repeats((_file_name(label, i) for i, label in enumerate(table["label"])), mark="_")
     tunings = []
     for name, (i, row) in zip(names, table.iterrows()):
         plausible, verdict = verdict_of(row["plausible"], row["implausible_reasons"], row["active_limits"])
@@ -190,15 +190,6 @@ def _file_name(label: str, row: int) -> str:
     """A label as a file stem: letters, digits, '.', '-' and '_'; the row number without one."""
     stem = re.sub(r"[^A-Za-z0-9._-]+", "_", str(label)).strip("._")
     return stem or f"row{row}"
-
-
-def _unique(names) -> list[str]:
-    seen: dict[str, int] = {}
-    out = []
-    for name in names:
-        seen[name] = seen.get(name, 0) + 1
-        out.append(name if seen[name] == 1 else f"{name}_{seen[name]}")
-    return out
 
 
 # --------------------------------------------------------------------------- the FMU's interface

@@ -101,7 +101,7 @@ class Evaluator:
         static = self._static_or_none(x)
         rides, reals = [], self._reals(x)
         for speed, seed in itertools.product(self.settings.ridden_speeds, self.settings.seeds):
-            outcome = dataclasses.replace(self.ride(x, seed, reals=reals, speed=speed), trace=None)
+            outcome = self.ride(x, seed, reals=reals, speed=speed)       # no trace: none was asked for
             rides.append(outcome)
             if outcome.failed:
                 break
