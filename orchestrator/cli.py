@@ -65,10 +65,9 @@ def _settings_with_flags(base: EvaluationSettings, args) -> EvaluationSettings:
     given = {k: v for k, v in (("rtol", args.rtol), ("max_steps", args.max_steps)) if v is not None}
     duration = base.duration if args.duration is None else args.duration
     return dataclasses.replace(
-        base, seeds=args.seeds or base.seeds, speeds=base.speeds if args.speeds is None else args.speeds,
-        duration=duration, start_mode=args.start_mode or base.start_mode,
-        solver=dataclasses.replace(base.solver, **given),
-        terrain=dataclasses.replace(base.terrain, duration=duration))
+        base.with_duration(duration), seeds=args.seeds or base.seeds,
+        speeds=base.speeds if args.speeds is None else args.speeds,
+        start_mode=args.start_mode or base.start_mode, solver=dataclasses.replace(base.solver, **given))
 
 
 def _design(args) -> np.ndarray:
@@ -111,6 +110,8 @@ def _measured_telemetry(path: str, x, settings: EvaluationSettings):
 
 
 def command_terrain(args) -> int:
+    if args.terrain and not args.study:
+        raise ValueError("--terrain names a terrain of a study's mix: give the study with --study DIR")
     spec = _study_terrain(args) if args.study else terrain.TerrainSpec(
         source=_terrain_source(args), iso_class=args.iso_class or "", gd_n0=args.gd_n0 or 0.0,
         waviness=args.waviness, profile_file=args.profile_file or "", duration=args.duration or 10.0,
@@ -134,11 +135,27 @@ def _study_terrain(args) -> terrain.TerrainSpec:
     if given:
         raise ValueError(f"--study takes the terrain from the study's config.toml: drop {', '.join(given)}")
     settings = StudyFolder(args.study).require().problem.settings
+    if settings.terrains or args.terrain:
+        return _mixed_terrain(settings, args)
     speed = settings.terrain.speed if args.speed is None else args.speed
     if speed not in settings.ridden_speeds:
         raise ValueError(f"--speed {speed:g}: the study rode at {format_speeds(settings.ridden_speeds)}; "
                          f"choose one of them")
     return settings.terrain_at(speed)
+
+
+def _mixed_terrain(settings: EvaluationSettings, args) -> terrain.TerrainSpec:
+    """The terrain of a study's mix named by --terrain (by default its first), at its own speed."""
+    names = [t.name for t in settings.terrains]
+    if not names:
+        raise ValueError(f"--terrain {args.terrain}: the study rode one terrain, not a mix; drop --terrain")
+    chosen = next((t for t in settings.terrains if t.name == (args.terrain or names[0])), None)
+    if chosen is None:
+        raise ValueError(f"--terrain {args.terrain}: the study's mix has {', '.join(names)}; choose one of them")
+    if args.speed is not None and args.speed != chosen.terrain.speed:
+        raise ValueError(f"--speed {args.speed:g}: terrain {chosen.name} of the mix is ridden at "
+                         f"{chosen.terrain.speed:g} m/s; drop --speed")
+    return chosen.terrain
 
 
 def _terrain_source(args) -> str:
@@ -201,9 +218,10 @@ def _run_study(study, args) -> int:
     workers = args.workers if args.workers is not None else (s["workers"] or None)
     scheduler = args.scheduler if args.scheduler is not None else s["scheduler"]
     where = f"on Dask ({scheduler})" if scheduler else f"on {workers or 'all'} local worker(s)"
-    speeds = f" at {format_speeds(study.settings.speeds)}" if study.settings.speeds else ""
+    conditions = study.settings.conditions_text
     print(f"study {study.directory}: {len(study.specs)} runs x {s['budget']} calls, "
-          f"{len(study.settings.seeds)} terrain seeds{speeds}, {where}", file=sys.stderr)
+          f"{len(study.settings.seeds)} terrain seeds{' ' + conditions if conditions else ''}, {where}",
+          file=sys.stderr)
     started = time.perf_counter()
     with _executor(study, scheduler, workers) as executor:
         study.execute(executor, progress=False if args.no_progress else None, run_bars=args.run_bars)
@@ -377,6 +395,8 @@ def build_parser() -> argparse.ArgumentParser:
     ter.add_argument("--seed", type=int, required=True)
     ter.add_argument("--out", required=True, help="CSV to write (time,y_ground)")
     ter.add_argument("--study", metavar="DIR", help="the terrain of a study: exactly the table it scored seed K on")
+    ter.add_argument("--terrain", metavar="NAME", help="with --study of a terrain mix: which of its terrains "
+                                                       "(default: the first)")
     ter.add_argument("--duration", type=positive, help="ride length, s (default: 10)")
     ter.add_argument("--speed", type=positive, help="horizontal speed, m/s (default: 5; with --study one "
                                                     "of its speeds, by default its terrain's)")

@@ -4,8 +4,8 @@ A study poses one `TuningProblem`, built once from its resolved config (study/co
 `problem_of`), and every command given a study scores through it, so that a number means
 the same thing wherever it is printed:
 
-- `settings`: how a point is simulated (terrain seeds, terrain, speeds, run length, model
-  constants, solver) and judged (the damping-ratio constraints, the [constraints] limits
+- `settings`: how a point is simulated (terrain seeds, the ride conditions: one terrain, at
+  several speeds or a weighted mix of terrains; run length, model constants, solver) and judged (the damping-ratio constraints, the [constraints] limits
   that add to its penalty, the plausibility rules that never change a score);
 - `weightings`: the [w_gf, w_rc] pairs the study scores under;
 - `start` and `space`: where its searches start and the space they search.
@@ -96,9 +96,10 @@ def numbered_repeats(names, mark: str = " #") -> list[str]:
     return unique
 
 
-def ride_name(seed: int, speed: float, speeds) -> str:
-    """One simulated ride: 'seed 3', or 'seed 3 at 8 m/s' when speeds are set."""
-    return f"seed {seed} at {speed:g} m/s" if speeds else f"seed {seed}"
+def ride_name(seed: int, condition: "RideCondition | None" = None) -> str:
+    """One simulated ride: 'seed 3', 'seed 3 at 8 m/s' (speeds) or 'seed 3 on iso-C' (a mix)."""
+    where = condition.label if condition is not None else ""
+    return f"seed {seed} {where}" if where else f"seed {seed}"
 
 
 # ---- How a point is simulated and judged -----------------------------------------------------
@@ -127,6 +128,24 @@ class SolverSettings:
 
 
 @dataclass(frozen=True)
+class MixedTerrain:
+    """One entry of [evaluation] terrains: a terrain (at its own speed) and its share of the mix."""
+    name: str                    # names its columns: ground_following_<name>, ride_comfort_<name>
+    terrain: terrain.TerrainSpec
+    weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class RideCondition:
+    """A terrain at a speed that every terrain seed is ridden on; a point's GF and RC are
+    over its conditions (EvaluationSettings.conditions)."""
+    tag: str                     # the suffix of its columns ('3mps', 'iso-C'); '' when alone
+    terrain: terrain.TerrainSpec
+    weight: float = 1.0
+    label: str = ""              # how a ride names it: 'at 3 m/s', 'on iso-C'
+
+
+@dataclass(frozen=True)
 class EvaluationSettings:
     seeds: tuple[int, ...] = tuple(range(1, 21))     # terrain seeds
     duration: float = 10.0
@@ -138,6 +157,7 @@ class EvaluationSettings:
     constraint_limits: limits.Limits = limits.Limits()     # [constraints]: they add to the penalty
     plausibility: limits.Limits = limits.PLAUSIBLE          # [plausibility]: they judge, never score
     speeds: tuple[float, ...] = ()      # m/s; empty: the terrain's own speed only
+    terrains: tuple[MixedTerrain, ...] = ()   # a mix; then `terrain` is its first (traces ride it)
 
     def __post_init__(self):
         if self.start_mode not in START_MODES:
@@ -150,15 +170,73 @@ class EvaluationSettings:
             raise ValueError(f"speeds must be distinct and > 0, got {list(self.speeds)}")
         for speed in self.speeds:
             self.terrain_at(speed)      # a terrain spec refuses a speed it cannot give (a profile too short)
+        self._check_mix()
+
+    def _check_mix(self) -> None:
+        if not self.terrains:
+            return
+        if self.speeds:
+            raise ValueError("speeds and terrains exclude each other: give each terrain of the mix its own speed")
+        names = [t.name for t in self.terrains]
+        if len(set(names)) != len(names):
+            raise ValueError(f"the terrains of a mix need distinct names, got {names}")
+        if not all(t.weight > 0 and math.isfinite(t.weight) for t in self.terrains):
+            raise ValueError(f"the weights of a mix must be > 0, got {[t.weight for t in self.terrains]}")
+        if self.terrain != self.terrains[0].terrain:
+            raise ValueError("with terrains, terrain must be the first of them (the one traces ride)")
+        for t in self.terrains:
+            if t.terrain.duration < self.duration:
+                raise ValueError(f"terrain '{t.name}' covers {t.terrain.duration} s but rides last {self.duration} s")
+
+    @property
+    def conditions(self) -> tuple[RideCondition, ...]:
+        """What every terrain seed is ridden on: the terrain at each of `speeds` (each with its
+        own columns), each terrain of a mix (weighted), or the terrain alone at its speed."""
+        if self.terrains:
+            return tuple(RideCondition(t.name, t.terrain, t.weight, f"on {t.name}") for t in self.terrains)
+        if self.speeds:
+            return tuple(RideCondition(f"{v:g}mps", self.terrain_at(v), 1.0, f"at {v:g} m/s") for v in self.speeds)
+        return (RideCondition("", self.terrain),)
+
+    @property
+    def condition_tags(self) -> tuple[str, ...]:
+        """The conditions that get columns of their own: none for the terrain alone at its speed,
+        so such a study keeps the paper's columns."""
+        return tuple(c.tag for c in self.conditions if c.tag)
+
+    def condition(self, tag: str) -> RideCondition | None:
+        return next((c for c in self.conditions if c.tag == tag), None)
+
+    @property
+    def conditions_text(self) -> str:
+        """'at 3, 5, 8 m/s' or 'on paper, iso-C and trail': where the rides of a point were, when
+        not on one terrain at its speed; '' then."""
+        if self.terrains:
+            names = [t.name for t in self.terrains]
+            return "on " + (", ".join(names[:-1]) + " and " + names[-1] if len(names) > 1 else names[0])
+        return f"at {format_speeds(self.speeds)}" if self.speeds else ""
 
     @property
     def ridden_speeds(self) -> tuple[float, ...]:
-        """The speeds every terrain seed is ridden at."""
-        return self.speeds or (self.terrain.speed,)
+        """The speeds the terrain seeds are ridden at (in a mix, each terrain's own)."""
+        return tuple(dict.fromkeys(c.terrain.speed for c in self.conditions))
 
     @property
     def rides_per_point(self) -> int:
-        return len(self.seeds) * len(self.ridden_speeds)
+        return len(self.seeds) * len(self.conditions)
+
+    def mixed(self, means: dict[str, tuple[float, float]]) -> tuple[float, float]:
+        """A mix's GF and RC: the weighted means of each terrain's means (tag -> GF, RC)."""
+        total = sum(t.weight for t in self.terrains)
+        return tuple(sum(t.weight * means[t.name][i] for t in self.terrains) / total for i in (0, 1))
+
+    def with_duration(self, duration: float) -> "EvaluationSettings":
+        """The settings with rides of another length, every terrain made as long."""
+        def longer(spec: terrain.TerrainSpec) -> terrain.TerrainSpec:
+            return dataclasses.replace(spec, duration=duration)
+        return dataclasses.replace(self, duration=duration, terrain=longer(self.terrain),
+                                   terrains=tuple(dataclasses.replace(t, terrain=longer(t.terrain))
+                                                  for t in self.terrains))
 
     def terrain_at(self, speed: float) -> terrain.TerrainSpec:
         """Each seed's terrain ridden at speed: the terrain spec with its speed replaced."""
@@ -194,8 +272,16 @@ class TuningProblem:
     def describe(self) -> str:
         """One line: the terrain seeds, terrain, speeds, solver and the limits in force."""
         s = self.settings
-        speeds = format_speeds(s.ridden_speeds)
-        parts = [f"terrain seeds {format_seed_list(s.seeds)}", terrain.describe(s.terrain), f"at {speeds}",
-                 f"{s.duration:g} s rides", f"rtol {s.solver.rtol:g}",
+        parts = [f"terrain seeds {format_seed_list(s.seeds)}", describe_terrain(s), f"{s.duration:g} s rides", f"rtol {s.solver.rtol:g}",
                  f"limits: {limits.describe(s.constraint_limits) or 'damping ratios only'}"]
         return ", ".join(parts)
+
+
+def describe_terrain(settings: EvaluationSettings) -> str:
+    """'the paper's terrain at 5 m/s', or a mix: 'a mix of paper (weight 1, the paper's
+    terrain at 5 m/s) and iso-C (weight 1, ISO 8608 class C road ... at 5 m/s)'."""
+    if not settings.terrains:
+        return f"{terrain.describe(settings.terrain)}, at {format_speeds(settings.ridden_speeds)}"
+    parts = [f"{t.name} (weight {t.weight:g}, {terrain.describe(t.terrain)} at {t.terrain.speed:g} m/s)"
+             for t in settings.terrains]
+    return "a mix of " + (", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0])

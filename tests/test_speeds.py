@@ -29,6 +29,7 @@ STORED_PAPER_ROWS = Path(__file__).parent / "data" / "paper_study_sample.csv"
 STORED_COLUMNS = tuple(c for c in results.EVALUATION_COLUMNS if c not in results.PLAUSIBILITY_COLUMNS)
 SEEDS, SPEEDS = (1, 2, 3), (3.0, 5.0)
 SPEED_COLUMNS = ["ground_following_3mps", "ride_comfort_3mps", "ground_following_5mps", "ride_comfort_5mps"]
+TAGS = ("3mps", "5mps")
 
 STUDY = """
 [study]
@@ -75,7 +76,8 @@ def test_the_default_config_sets_no_speeds():
     assert config.load(None)["evaluation"]["speeds"] == []
     settings = config.settings_of(config.load(None))
     assert settings.speeds == () and settings.ridden_speeds == (settings.terrain.speed,) == (5.0,)
-    assert results.evaluation_columns(settings.speeds) == results.EVALUATION_COLUMNS
+    assert settings.condition_tags == ()
+    assert results.evaluation_columns(settings.condition_tags) == results.EVALUATION_COLUMNS
 
 
 @pytest.mark.slow
@@ -88,7 +90,7 @@ def test_the_default_evaluator_scores_the_stored_paper_rows_exactly(fmu_path, te
                 (row["ground_following"], row["ride_comfort"], row["penalty"], row["failed"]), row["run_id"]
             assert point.score((row["w_gf"], row["w_rc"])) == row["score"]
             if not point.failed:
-                assert point.by_speed == {5.0: (point.ground_following, point.ride_comfort)}
+                assert point.by_condition == {}        # no columns of its own
     finally:
         evaluator.close()
 
@@ -102,19 +104,22 @@ def test_a_point_is_the_mean_over_every_seed_at_every_speed(several):
     assert point.ground_following == float(np.mean([s.ground_following for s in point.rides]))
     assert point.ride_comfort == float(np.mean([s.ride_comfort for s in point.rides]))
     assert point.facts.rim_strikes == pytest.approx(np.mean([s.rim_strikes for s in point.rides]))
-    for speed, (gf, rc) in point.by_speed.items():
-        runs = [s for s in point.rides if s.speed == speed]
+    assert several.settings.condition_tags == TAGS
+    for tag, (gf, rc) in point.by_condition.items():
+        runs = [s for s in point.rides if s.condition == tag]
+        assert {s.speed for s in runs} == {float(tag[:-3])}
         assert (gf, rc) == (np.mean([s.ground_following for s in runs]), np.mean([s.ride_comfort for s in runs]))
-    assert point.by_speed[3.0] != point.by_speed[5.0]      # another speed, another ride
-    assert list(results.per_speed_columns(point, SPEEDS)) == SPEED_COLUMNS
+    assert point.by_condition["3mps"] != point.by_condition["5mps"]      # another speed, another ride
+    assert list(results.per_condition_columns(point, TAGS)) == SPEED_COLUMNS
 
 
 def test_the_terrains_own_speed_scores_as_the_single_speed_evaluation(several, single):
     for x in (design.DEFAULT, design.parse("k1=4.4,b_RL=0.24,b_CL=0.7")):
         alone = single.evaluate(x)
-        assert several.evaluate(x).by_speed[5.0] == (alone.ground_following, alone.ride_comfort)
-    assert several.tables[1, 5.0] == single.tables[1, 5.0]          # the very same table file
-    assert several.tables[1, 3.0].parent != single.tables[1, 5.0].parent
+        assert several.evaluate(x).by_condition["5mps"] == (alone.ground_following, alone.ride_comfort)
+    at = several.settings.terrain_at
+    assert several.tables[1, at(5.0)] == single.tables[1, at(5.0)]          # the very same table file
+    assert several.tables[1, at(3.0)].parent != single.tables[1, at(5.0)].parent
 
 
 def test_a_failed_run_names_its_seed_and_speed(fmu_path, terrain_dir):
@@ -126,7 +131,7 @@ def test_a_failed_run_names_its_seed_and_speed(fmu_path, terrain_dir):
         point = evaluator.evaluate(design.DEFAULT)
         assert point.failed and point.reason.startswith("seed 1 at 5 m/s: integration stopped")
         assert [(s.speed, s.seed) for s in point.rides] == [(3.0, 1), (3.0, 2), (5.0, 1)]  # stops there
-        assert point.failed_seeds == (1,) and set(results.per_speed_columns(point, SPEEDS).values()) == {math.inf}
+        assert point.failed_seeds == (1,) and set(results.per_condition_columns(point, TAGS).values()) == {math.inf}
         assert alone.evaluate(design.DEFAULT).reason.startswith("seed 1: integration stopped")
     finally:
         evaluator.close()
@@ -168,7 +173,7 @@ def test_a_study_without_speeds_keeps_the_papers_header(fmu_path, tmp_path):
 @pytest.mark.slow
 def test_a_study_with_speeds_writes_each_speeds_means(speeds_study):
     evaluations = pd.read_csv(speeds_study / "evaluations.csv")
-    assert list(evaluations.columns) == list(results.evaluation_columns(SPEEDS))
+    assert list(evaluations.columns) == list(results.evaluation_columns(TAGS))
     assert list(evaluations.columns[-len(SPEED_COLUMNS):]) == SPEED_COLUMNS
     finite = evaluations[np.isfinite(evaluations["score"])]
     assert len(finite) > 0

@@ -164,6 +164,10 @@ def _judgement_notes(settings: EvaluationSettings, study: str | None, given: boo
     if settings.speeds:
         notes.append(f"every seed ridden at {format_speeds(settings.speeds)} ([evaluation] speeds): scores "
                      f"and ride events are means over all {settings.rides_per_point} rides")
+    if settings.terrains:
+        notes.append(f"every seed ridden {settings.conditions_text} ([evaluation] terrains): scores are the "
+                     f"weighted means of each terrain's means, ride events means over all "
+                     f"{settings.rides_per_point} rides")
     if settings.constraint_limits.any:
         where = f"the [constraints] limits of study {study}'s config.toml" if study and not given \
             else "the constraint limits of the settings given"

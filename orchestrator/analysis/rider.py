@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design, limits
-from ..problem import format_seed_list, format_speeds
+from ..problem import format_seed_list
 from ..sim.outcomes import RideOutcome
 
 EVENT_SEEDS = "event_seeds"       # the summary's count of seeds behind the ride events
@@ -94,10 +94,10 @@ _TRACED = ("peak_frame_acceleration",)
 
 
 def format_summary(summary: dict[str, float], traced_seeds: Sequence[int] = (),
-                   events_note: str = "", speeds: Sequence[float] = ()) -> str:
+                   events_note: str = "", conditions: str = "") -> str:
     """The summary as indented lines under a heading per source; traced_seeds are the
     seeds the traced numbers come from, events_note is added to the ride events' heading,
-    speeds (if set) are those the scored runs rode at."""
+    conditions (if given, 'at 3, 5 m/s' or 'on paper and iso-C') says where the scored runs rode."""
     static = {k: v for k, v in summary.items() if k in _STATIC}
     traced = {k: v for k, v in summary.items() if k in _TRACED}
     events = {k: v for k, v in summary.items()
@@ -108,7 +108,7 @@ def format_summary(summary: dict[str, float], traced_seeds: Sequence[int] = (),
     if events:
         count = int(summary.get(EVENT_SEEDS, 0))
         note = f"; {events_note}" if events_note else ""
-        runs = f"{count} run{_plural(count)} at {format_speeds(speeds)}" if speeds \
+        runs = f"{count} run{_plural(count)} {conditions}" if conditions \
             else f"{count} seed{_plural(count)}"
         lines += [f"  ride events, mean per run over {runs} (FMU, every integrator step{note}):",
                   *_lines(events)]

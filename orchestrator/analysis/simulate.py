@@ -1,8 +1,8 @@
-"""`simulate`: one design looked at whole, on its problem's terrain seeds (at each of its
-speeds, if any): its score under each weighting, its plausibility verdict and the limits it
+"""`simulate`: one design looked at whole, on its problem's terrain seeds (in each of its
+ride conditions: its speeds, or the terrains of its mix): its score under each weighting, its plausibility verdict and the limits it
 sits on, its traces on chosen seeds, the rider's summary (its ride events over every scored
 ride) and the telemetry over the traced seeds (optionally against a measured record).
-Traces ride the terrain's own speed. The point is scored in a guarded worker process, like a
+Traces ride the problem's terrain at its own speed (a mix's first terrain). The point is scored in a guarded worker process, like a
 study's, so it scores exactly as the study that posed the problem did.
 
 reports/simulation.py writes what this computes.
@@ -33,9 +33,10 @@ class SimulationReport:
     measured: Telemetry | None = None    # the user's measured record, if given
 
     @property
-    def speeds(self) -> tuple[float, ...]:
-        """The problem's speeds: then each ride's speed is shown."""
-        return self.problem.settings.speeds
+    def tags(self) -> tuple[str, ...]:
+        """The problem's ride conditions with columns of their own (speeds, or a mix's terrains):
+        then each ride's condition is shown."""
+        return self.problem.settings.condition_tags
 
 
 def simulate_design(x, problem: TuningProblem, terrain_dir: str | Path, trace_seeds, trace_interval: float,

@@ -13,19 +13,23 @@ from ..analysis import rider
 from ..analysis.simulate import SimulationReport
 from ..files import naming
 from ..problem import ride_name
-from ..study.results import per_speed_columns
+from ..study.results import per_condition_columns
 from . import run_figures, telemetry_sheet
 
 RIDE_COLUMNS = ("seed", "ground_following", "ride_comfort", "failed", "reason", "steps", "rejected",
                 "wall_time", "time_reached", "rim_strikes", "rim_time", "bottom_outs", "bottom_time",
                 "top_outs", "airborne_time", "min_x1", "min_x2")
-SHOWN_COLUMNS = ("seed", "speed", "ground_following", "ride_comfort", "steps", "wall_time", "failed")
+SHOWN_COLUMNS = ("seed", "terrain", "speed", "ground_following", "ride_comfort", "steps", "wall_time", "failed")
 
 
 def ride_table(report: SimulationReport) -> pd.DataFrame:
-    """One row per ride; with speeds set, a speed column (m/s) follows the seed."""
-    columns = ("seed", "speed", *RIDE_COLUMNS[1:]) if report.speeds else RIDE_COLUMNS
-    return pd.DataFrame([{c: getattr(r, c) for c in columns} for r in report.point.rides], columns=list(columns))
+    """One row per ride; with speeds set, a speed column (m/s) follows the seed, and in a mix
+    the terrain's name and its speed."""
+    where = ("terrain", "speed") if report.problem.settings.terrains else ("speed",) if report.tags else ()
+    columns = ("seed", *where, *RIDE_COLUMNS[1:])
+    rows = [{**{c: getattr(r, c) for c in columns if c != "terrain"}, "terrain": r.condition}
+            for r in report.point.rides]
+    return pd.DataFrame(rows, columns=list(columns))
 
 
 def verdict(report: SimulationReport) -> dict[str, object]:
@@ -39,7 +43,7 @@ def summary_rows(report: SimulationReport) -> list[tuple[str, object]]:
     point = report.point
     rows = [(name, value) for name, value in zip(design.NAMES, point.x)]
     rows += [("ground_following", point.ground_following), ("ride_comfort", point.ride_comfort),
-             *per_speed_columns(point, report.speeds).items(),
+             *per_condition_columns(point, report.tags).items(),
              ("penalty", point.penalty), ("failed", point.failed), ("reason", point.reason)]
     rows += [(f"score_{w_gf:g}_{w_rc:g}", point.score((w_gf, w_rc))) for w_gf, w_rc in report.problem.weightings]
     rows += list(verdict(report).items())
@@ -86,12 +90,13 @@ def format_report(report: SimulationReport, out_dir: Path) -> str:
     if point.failed:
         lines.append(f"FAILED: {point.reason}  (score +inf)")
     else:
-        rides = f"{len(point.rides)} {'rides' if report.speeds else 'seeds'}"
-        lines.append(f"mean over {rides}: ground following {point.ground_following:.5g}, "
+        settings = report.problem.settings
+        rides = f"{len(point.rides)} {'rides' if report.tags else 'seeds'}"
+        mean = "weighted mean" if settings.terrains else "mean"
+        lines.append(f"{mean} over {rides}: ground following {point.ground_following:.5g}, "
                      f"ride comfort {point.ride_comfort:.5g} m/s^2, penalty {point.penalty:.5g}")
-        if report.speeds:
-            lines += [f"  at {speed:g} m/s: ground following {gf:.5g}, ride comfort {rc:.5g} m/s^2"
-                      for speed, (gf, rc) in point.by_speed.items()]
+        lines += [f"  {settings.condition(tag).label}: ground following {gf:.5g}, ride comfort {rc:.5g} m/s^2"
+                  for tag, (gf, rc) in point.by_condition.items()]
     lines.append("scores: " + ", ".join(f"[{w_gf:g}, {w_rc:g}] {point.score((w_gf, w_rc)):.5g}"
                                         for w_gf, w_rc in report.problem.weightings))
     lines.append(_verdict_line(report))
@@ -100,9 +105,10 @@ def format_report(report: SimulationReport, out_dir: Path) -> str:
         note = ""
         if point.failed and point.rides:
             last = point.rides[-1]
-            note = f"{ride_name(last.seed, last.speed, report.speeds)} failed and is left out"
+            note = f"{ride_name(last.seed, report.problem.settings.condition(last.condition))} failed and is left out"
         lines.append("on the bike:")
-        lines.append(rider.format_summary(report.summary, list(report.traces), note, report.speeds))
+        lines.append(rider.format_summary(report.summary, list(report.traces), note,
+                                          report.problem.settings.conditions_text))
     if report.telemetry is not None:
         lines.append(format_zones(report))
     written = "scores.csv, summary.csv" + (", traces/, figures/" if report.traces else "")

@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design
-from ..problem import format_seed_list, format_speeds
+from ..problem import describe_terrain, format_seed_list, format_speeds
 from ..files import naming
 from .figures import (convergence_figures, data_profiles_figure_of_study, final_scores_figure, pareto_figure,
                       trace_figures)
@@ -215,10 +215,13 @@ def _overview(study: StudyResults) -> list[str]:
              f"- Trials per optimizer and weighting: {len(set(bests['trial']))}"]
     if isinstance(seeds, list):
         lines.append(f"- Terrain seeds scored per design point: {format_seed_list(seeds)} ({len(seeds)})")
-    speeds = config_value(study.config, "speeds", ("evaluation",))
-    if isinstance(speeds, list) and speeds:
-        lines.append(f"- Riding speeds: {format_speeds(speeds)}, every seed at each (scores are means "
+    settings = study.problem.settings
+    if settings.speeds:
+        lines.append(f"- Riding speeds: {format_speeds(settings.speeds)}, every seed at each (scores are means "
                      "over all those runs)")
+    if settings.terrains:
+        lines.append(f"- Terrains: {describe_terrain(settings)}, every seed on each; a point's GF and RC "
+                     "are the weighted means of its means on each terrain (their own columns in evaluations.csv)")
     complete = int(bests["complete"].sum())
     expected = _expected_runs(study)
     status = f"- Runs: {complete} complete, {len(bests) - complete} in progress"

@@ -1,6 +1,7 @@
 """What simulating gives: one ride's outcome, and a design point's result over all its rides.
 
-A *ride* is one simulation of a design on one terrain seed at one speed (10 s by default);
+A *ride* is one simulation of a design on one terrain seed in one ride condition (a terrain
+at a speed; 10 s by default);
 a *point* is a design scored over every ride its problem asks for. These are the only two
 shapes a simulated design takes between the FMU and the CSV files (study/results.py maps a
 `PointResult` to and from its evaluations.csv columns). This module loads without fmpy.
@@ -40,8 +41,9 @@ class RideOutcome:
     airborne_time: float = math.nan    # s with x2 > 1
     min_x1: float = math.nan           # smallest x1 and x2 at the integrator's points
     min_x2: float = math.nan
-    seed: int = 0                      # the terrain seed and speed ridden (set by the evaluator)
+    seed: int = 0                      # the terrain seed, speed and condition ridden (set by the evaluator)
     speed: float = 0.0
+    condition: str = ""                # its RideCondition's tag
 
 
 def objectives(int_gap: float, int_a1_sq: float, duration: float) -> tuple[float, float]:
@@ -56,7 +58,7 @@ def mean_objectives(rides: list[RideOutcome]) -> tuple[float, float]:
 
 @dataclass
 class PointResult:
-    """A design point scored over its rides (terrain seeds x speeds). GF, RC and the penalty do
+    """A design point scored over its rides (terrain seeds x conditions). GF, RC and the penalty do
     not depend on the weighting, so one result serves every weighting's score."""
     x: np.ndarray
     ground_following: float        # mean over the rides; inf when failed or unphysical
@@ -69,7 +71,7 @@ class PointResult:
     facts: limits.RideFacts = limits.RideFacts.unknown()
     plausible: bool = False
     implausible_reasons: str = ""
-    by_speed: dict[float, tuple[float, float]] = field(default_factory=dict)   # speed -> mean GF, RC
+    by_condition: dict[str, tuple[float, float]] = field(default_factory=dict)   # tag -> mean GF, RC
     failed_seeds: tuple[int, ...] = ()    # the terrain seed(s) whose ride failed
 
     @property

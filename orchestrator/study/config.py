@@ -17,8 +17,8 @@ from typing import Any, Callable
 
 from .. import design, limits, terrain
 from ..optimizers import PRESETS, check_hyperparameters, default_hyperparameters, preset_hyperparameters
-from ..problem import (PAPER_WEIGHTINGS, START_MODES, EvaluationSettings, ModelConstants, SolverSettings,
-                       TuningProblem, parse_seed_list)
+from ..problem import (PAPER_WEIGHTINGS, START_MODES, EvaluationSettings, MixedTerrain, ModelConstants,
+                       SolverSettings, TuningProblem, parse_seed_list)
 from . import results
 from .planning import PAPER_ORDER, PRESET_KEY, RunSpec, runs_of, search_of, search_space  # noqa: F401 (re-exported)
 
@@ -138,6 +138,56 @@ def speed_list(key, value):
     return cleaned
 
 
+MAX_TERRAINS = 10   # each terrain of a mix multiplies the cost of a point
+MIX_KEYS = ("name", "weight")
+NAME_CHARACTERS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.-")
+
+
+def default_terrain_name(entry: dict) -> str:
+    """A mix terrain's name when none is given: 'paper', 'iso-C' (or 'iso-gd'), or the profile's file stem."""
+    if entry["source"] == "iso8608":
+        return f"iso-{entry['iso_class']}" if entry["iso_class"] and not entry["gd_n0"] else "iso-gd"
+    if entry["source"] == "profile":
+        return Path(entry["profile_file"]).stem or "profile"
+    return entry["source"]
+
+
+def terrain_name(key, value):
+    """A name that can end a CSV column: letters, digits, '_', '.', '-'."""
+    text(key, value)
+    if not value or not set(value) <= NAME_CHARACTERS:
+        raise ConfigError(f"{key} = {value!r}: a terrain's name is its columns' suffix; use letters, digits, "
+                          f"'_', '.' and '-', e.g. \"iso-C\"")
+    return value
+
+
+def terrain_list(key, value):
+    """[evaluation] terrains: a mix of terrains, each a table of [terrain] keys (their defaults
+    are the paper's terrain's) with an optional name and weight; [] for [terrain] alone."""
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise ConfigError(f"{key} must be a list of terrain tables, e.g. [{{source = \"paper\"}}, "
+                          f"{{source = \"iso8608\", iso_class = \"C\", weight = 2.0}}], or [] for [terrain] alone")
+    if len(value) > MAX_TERRAINS:
+        raise ConfigError(f"{key} has {len(value)} terrains; at most {MAX_TERRAINS} are allowed")
+    mix = [_mix_entry(f"{key}[{i}]", entry) for i, entry in enumerate(value)]
+    names = [entry["name"] for entry in mix]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise ConfigError(f"{key}[{i}] is named {name!r} like {key}[{names.index(name)}]: give each "
+                              f"terrain of the mix its own name, e.g. name = \"{name}-2\"")
+    return mix
+
+
+def _mix_entry(key, entry: dict) -> dict:
+    unknown = set(entry) - set(TERRAIN_KEYS) - set(MIX_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key '{key}.{sorted(unknown)[0]}'; a terrain of the mix takes "
+                          f"{', '.join([*MIX_KEYS, *TERRAIN_KEYS])}")
+    spec = {k: check(f"{key}.{k}", entry.get(k, default)) for k, (default, check) in TERRAIN_KEYS.items()}
+    name = terrain_name(f"{key}.name", entry["name"]) if "name" in entry else default_terrain_name(spec)
+    return {"name": name, "weight": positive(f"{key}.weight", entry.get("weight", 1.0)), **spec}
+
+
 def weightings(key, value):
     if not isinstance(value, list) or not value:
         raise ConfigError(f"{key} must be a list of [w_gf, w_rc] pairs, e.g. [[1.0, 0.0], [0.5, 0.5]]")
@@ -236,6 +286,11 @@ def _from_dataclass(instance, checks: dict[str, Callable]) -> dict[str, tuple[An
 
 
 _solver, _terrain, _constraints = SolverSettings(), terrain.TerrainSpec(), design.Constraints()
+TERRAIN_KEYS: dict[str, tuple[Any, Callable]] = {name: (getattr(_terrain, name), check) for name, check in (
+    ("source", choice(tuple(terrain.SOURCES))), ("iso_class", iso_class), ("gd_n0", nonnegative),
+    ("waviness", positive), ("profile_file", profile_file),
+    ("slope_mean", any_number), ("slope_variance", nonnegative), ("wheel_diameter", positive),
+    ("speed", positive), ("dt", positive), ("table_step", positive))}
 SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
     "study": {
         "name": ("paper", text),
@@ -260,13 +315,10 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
         "max_steps": (_solver.max_steps, count(1)),
         "run_time_limit": (_solver.run_time_limit, positive),
         "speeds": ([], speed_list),
+        "terrains": ([], terrain_list),
     },
     "model": _from_dataclass(ModelConstants(), {"g": nonnegative}),
-    "terrain": {name: (getattr(_terrain, name), check) for name, check in (
-        ("source", choice(tuple(terrain.SOURCES))), ("iso_class", iso_class), ("gd_n0", nonnegative),
-        ("waviness", positive), ("profile_file", profile_file),
-        ("slope_mean", any_number), ("slope_variance", nonnegative), ("wheel_diameter", positive),
-        ("speed", positive), ("dt", positive), ("table_step", positive))},
+    "terrain": TERRAIN_KEYS,
     "constraints": {"zeta_min": (_constraints.zeta_min, nonnegative),
                     "zeta_max": (_constraints.zeta_max, positive),
                     "penalty_weight": (_constraints.penalty_weight, nonnegative),
@@ -357,10 +409,29 @@ def resolve(given: dict) -> dict:
                               f"are {', '.join(keys)}")
         resolved[section] = {key: check(f"{section}.{key}", values.get(key, default))
                              for key, (default, check) in keys.items()}
+    resolved["terrain"] = _terrain_of_mix(resolved, given.get("terrain", {}))
     resolved["optimizers"] = _optimizers_section(resolved, given.get("optimizers", {}))
     _check_consistency(resolved)
     _check_searches(resolved)
     return resolved
+
+
+def _terrain_of_mix(c: dict, given_terrain: dict) -> dict:
+    """[terrain], which with a mix is its first terrain (the one traces ride): a key given in
+    [terrain] must then say what the first terrain says."""
+    mix = c["evaluation"]["terrains"]
+    if not mix:
+        return c["terrain"]
+    first = {k: mix[0][k] for k in TERRAIN_KEYS}
+    conflict = next((k for k in given_terrain if c["terrain"][k] != first[k]), None)
+    if conflict:
+        raise ConfigError(f"terrain.{conflict} = {c['terrain'][conflict]!r} conflicts with [evaluation] terrains: "
+                          f"with a mix, each terrain gives its own keys and [terrain] is the first of them "
+                          f"({conflict} = {first[conflict]!r}); remove [terrain]")
+    if c["evaluation"]["speeds"]:
+        raise ConfigError("evaluation.speeds and evaluation.terrains exclude each other: give each terrain of "
+                          "the mix its own speed (e.g. {source = \"paper\", speed = 3.0}), or drop one of them")
+    return first
 
 
 def _check_consistency(c: dict):
@@ -402,7 +473,10 @@ def settings_of(c: dict) -> EvaluationSettings:
                               run_time_limit=e["run_time_limit"]),
         terrain=terrain.TerrainSpec(**c["terrain"], duration=e["duration"]),
         constraints=design.Constraints(**{k: c["constraints"][k] for k in ZETA_KEYS}),
-        constraint_limits=_limits_of(c["constraints"]), plausibility=_limits_of(c["plausibility"]))
+        constraint_limits=_limits_of(c["constraints"]), plausibility=_limits_of(c["plausibility"]),
+        terrains=tuple(MixedTerrain(t["name"], terrain.TerrainSpec(**{k: t[k] for k in TERRAIN_KEYS},
+                                                                   duration=e["duration"]), t["weight"])
+                       for t in e["terrains"]))
 
 
 def problem_of(c: dict) -> TuningProblem:
@@ -428,6 +502,13 @@ def _toml_value(value) -> str:
     return str(value)
 
 
+def _toml_line(key: str, value) -> str:
+    """key = value; a list of tables (a terrain mix) one table a line."""
+    if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+        return f"{key} = [\n" + "".join(f"    {_toml_value(v)},\n" for v in value) + "]"
+    return f"{key} = {_toml_value(value)}"
+
+
 def to_toml(c: dict) -> str:
     lines = ["# The resolved study configuration: every setting, defaults included."]
     for section, values in c.items():
@@ -439,7 +520,7 @@ def to_toml(c: dict) -> str:
                     lines += [f"{k} = {_toml_value(v)}" for k, v in hyper.items()]
         else:
             lines.append(f"\n[{section}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+            lines += [_toml_line(k, v) for k, v in values.items()]
     return "\n".join(lines) + "\n"
 
 

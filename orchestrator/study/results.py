@@ -39,43 +39,49 @@ RUN_COLUMNS = (
 WALL_TIME_COLUMNS = ("wall_time",)
 
 
+def condition_columns(tags) -> tuple[str, ...]:
+    """GF and RC in each ride condition with columns of its own (EvaluationSettings.condition_tags):
+    ground_following_3mps, ride_comfort_3mps, ... for speeds; ground_following_iso-C, ... in a mix."""
+    return tuple(f"{objective}_{tag}" for tag in tags for objective in ("ground_following", "ride_comfort"))
+
+
 def speed_columns(speeds) -> tuple[str, ...]:
-    """GF and RC at each of [evaluation] speeds: ground_following_3mps, ride_comfort_3mps, ..."""
-    return tuple(f"{objective}_{speed:g}mps" for speed in speeds
-                 for objective in ("ground_following", "ride_comfort"))
+    """The columns of [evaluation] speeds: ground_following_3mps, ride_comfort_3mps, ..."""
+    return condition_columns(f"{speed:g}mps" for speed in speeds)
 
 
-def evaluation_columns(speeds=()) -> tuple[str, ...]:
-    """The columns of a study's evaluations.csv: the per-speed ones follow EVALUATION_COLUMNS
-    only when speeds are set, so a single-speed study keeps the paper's header."""
-    return (*EVALUATION_COLUMNS, *speed_columns(speeds))
+def evaluation_columns(tags=()) -> tuple[str, ...]:
+    """The columns of a study's evaluations.csv: the per-condition ones follow EVALUATION_COLUMNS
+    only when speeds or a mix are set, so a one-terrain, one-speed study keeps the paper's header."""
+    return (*EVALUATION_COLUMNS, *condition_columns(tags))
 
 
-def point_columns(point: PointResult, speeds) -> dict:
+def point_columns(point: PointResult, tags) -> dict:
     """The evaluations.csv columns that belong to a scored point (not to the call that asked it)."""
     return {"ground_following": point.ground_following, "ride_comfort": point.ride_comfort,
             "penalty": point.penalty, "failed": point.failed,
             "failed_seeds": " ".join(map(str, point.failed_seeds)), "reason": point.reason,
             **{c: getattr(point.facts, c) for c in RIDE_FACT_COLUMNS},
             "plausible": point.plausible, "implausible_reasons": point.implausible_reasons,
-            **per_speed_columns(point, speeds)}
+            **per_condition_columns(point, tags)}
 
 
-def per_speed_columns(point: PointResult, speeds) -> dict[str, float]:
-    """speed_columns(speeds) -> the point's means at each speed (inf if failed, like GF and RC)."""
-    means = [value for v in speeds for value in point.by_speed.get(v, (math.inf, math.inf))]
-    return dict(zip(speed_columns(speeds), means))
+def per_condition_columns(point: PointResult, tags) -> dict[str, float]:
+    """condition_columns(tags) -> the point's means in each condition (inf if failed, like GF and RC)."""
+    means = [value for tag in tags for value in point.by_condition.get(tag, (math.inf, math.inf))]
+    return dict(zip(condition_columns(tags), means))
 
 
-def point_of_row(row: dict, speeds, duration: float) -> PointResult:
+def point_of_row(row: dict, tags, duration: float) -> PointResult:
     """The scored point a row of evaluations.csv records (without its rides): point_columns'
     inverse, exact since floats are written with repr()."""
     facts = limits.RideFacts(**{c: row[c] for c in RIDE_FACT_COLUMNS}, duration=duration)
-    by_speed = {v: (row[gf], row[rc]) for v, (gf, rc) in zip(speeds, zip(*[iter(speed_columns(speeds))] * 2))}
+    columns = condition_columns(tags)
+    by_condition = {tag: (row[gf], row[rc]) for tag, gf, rc in zip(tags, columns[::2], columns[1::2])}
     return PointResult(design.as_vector([row[n] for n in design.NAMES]), row["ground_following"],
                        row["ride_comfort"], row["penalty"], row["failed"], row["reason"],
                        wall_time=row["wall_time"], facts=facts, plausible=row["plausible"],
-                       implausible_reasons=row["implausible_reasons"], by_speed=by_speed,
+                       implausible_reasons=row["implausible_reasons"], by_condition=by_condition,
                        failed_seeds=tuple(int(v) for v in row["failed_seeds"].split()))
 
 

@@ -98,7 +98,7 @@ class Study:
         self.settings = self.problem.settings
         self.budget = resolved_config["study"]["budget"]
         self.specs = runs_of(resolved_config)
-        self.columns = results.evaluation_columns(self.settings.speeds)     # of evaluations.csv
+        self.columns = results.evaluation_columns(self.settings.condition_tags)     # of evaluations.csv
         self.cache: dict[tuple, PointResult] = {}      # every point scored, by its exact design
         self._lock: StudyLock | None = None
         self._restored: dict[str, Run] | None = None     # the resumed runs, checked by open()
@@ -241,7 +241,7 @@ class Study:
         return {"run_id": spec.run_id, "optimizer": spec.optimizer, "w_gf": spec.weights[0],
                 "w_rc": spec.weights[1], "trial": spec.trial, "seed": spec.random_seed, "call": call,
                 "batch": batch, **dict(zip(design.NAMES, point_key(x))), "score": score,
-                **results.point_columns(point, self.settings.speeds), "cached": cached,
+                **results.point_columns(point, self.settings.condition_tags), "cached": cached,
                 "wall_time": 0.0 if cached else point.wall_time}
 
     # ---- resuming ------------------------------------------------------------------------
@@ -258,7 +258,7 @@ class Study:
             by_run.setdefault(row["run_id"], []).append(row)
             key = tuple(row[n] for n in design.NAMES)
             if key not in self.cache:
-                self.cache[key] = results.point_of_row(row, self.settings.speeds, self.settings.duration)
+                self.cache[key] = results.point_of_row(row, self.settings.condition_tags, self.settings.duration)
         unknown = set(by_run) - {s.run_id for s in self.specs}
         if unknown:
             self._refuse_rows(f"there are rows of run {sorted(unknown)[0]}, which config.toml does not define")
