@@ -172,6 +172,7 @@ PLAUSIBLE = Limits(
             ("k2", 15.0, 260.0),          # 27.5 x 2.5" tire between 0.25 and 4 bar
             ("b_RH", 0.01, 5.0), ("b_RL", 0.01, 5.0), ("b_CL", 0.01, 5.0), ("b_CH", 0.01, 5.0),
             ("v_cross_R", 0.05, 5.0), ("v_cross_C", -5.0, -0.05)),
+    sag_percent=(10.0, 50.0),             # beyond every maker's setup guide (10-35 %), with room to 50 %
     max_tire_compression_percent=100.0,   # at rest on the rim
     max_rim_strikes=3.0,                  # brief strikes on the biggest hits of a run
     max_rim_time_percent=1.0,             # more is riding on the rim

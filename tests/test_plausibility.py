@@ -90,3 +90,35 @@ def test_violated_constraints_add_the_documented_penalty(fmu_path, terrain_dir, 
 def test_the_paper_config_sets_no_constraint_limits():
     assert EvaluationSettings().constraint_limits == limits.Limits()
     assert config.settings_of(config.load(None)).constraint_limits == limits.Limits()
+
+
+# ---- the default sag rule ------------------------------------------------------------------
+
+def test_a_soft_spring_is_implausible_by_its_sag_and_the_default_design_is_not(paper):
+    soft = paper.evaluate(design.parse("k1=3.5"))        # the rest at the paper's defaults
+    assert not soft.failed and 60.0 < soft.facts.sag_percent < 75.0
+    assert not soft.plausible
+    assert f"sag {soft.facts.sag_percent:.3g} % > 50 %" in soft.implausible_reasons
+    default = paper.evaluate(design.DEFAULT)
+    assert 35.0 < default.facts.sag_percent < 45.0 and default.plausible, default.implausible_reasons
+
+
+def test_the_sag_rule_is_a_default_plausibility_rule_a_config_can_set_or_drop():
+    assert limits.PLAUSIBLE.sag_percent == (10.0, 50.0)
+    assert config.settings_of(config.load(None)).plausibility.sag_percent == (10.0, 50.0)
+    dropped = config.load(None, {"plausibility.sag_percent": []})
+    assert config.settings_of(dropped).plausibility.sag_percent == ()
+    assert config.settings_of(dropped).constraint_limits == limits.Limits()     # it never scores
+
+
+SEED_TABLE2 = {     # the source paper's Table 2 best designs of [0.5, 0.5] (CMA) and [0, 1] (GPS)
+    "[0.5, 0.5]": [4.39099, 26.2983, 0.419942, 0.236607, 0.713198, 0.639914, 2.73297, -5.30933],
+    "[0, 1]": [3.55062, 27.4778, 0.51524, 0.203226, 0.677425, 0.286786, 1.99681, -5.00467],
+}
+
+
+@pytest.mark.parametrize("weighting", SEED_TABLE2)
+def test_the_seeds_table2_designs_break_the_sag_rule(paper, weighting):
+    point = paper.evaluate(SEED_TABLE2[weighting])
+    assert point.facts.sag_percent > 50.0 and not point.plausible
+    assert "sag" in point.implausible_reasons and "> 50 %" in point.implausible_reasons
