@@ -1,19 +1,24 @@
-"""A study's progress, on a terminal and off it.
+"""Progress of a long command, on a terminal and off it: the study counts its calls,
+compare and simulate the rides they score.
 
-On a terminal: one bar for the study (calls done, points simulated per second, time left)
-and, on request, one bar per run; they are cleared when the study ends, leaving nothing
-behind. Off a terminal (a log file, CI): a plain line at most every 10 % of the calls or
-every 30 s, whichever comes first, with the calls done of the total, the points simulated,
+On a terminal: one bar (units done, their rate, time left) and, for a study on request,
+one bar per run; they are cleared at the end, leaving nothing behind. Off a terminal (a
+log file, CI): a plain line at most every 10 % of the units or every 30 s, whichever comes
+first, with the units done of the total, the points simulated (where they are counted),
 the time elapsed and the time left. `enabled=False` (--no-progress) silences both.
+
+The counts may come from another thread (a pool's dispatcher reporting rides): a lock
+keeps the lines whole.
 """
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 from tqdm import tqdm
 
-LINE_EVERY_SHARE = 0.10      # of the calls
+LINE_EVERY_SHARE = 0.10      # of the units
 LINE_EVERY_SECONDS = 30.0
 
 
@@ -29,36 +34,90 @@ def duration_text(seconds: float) -> str:
     return f"{hours} h {minutes:02d} min"
 
 
-class StudyProgress:
-    def __init__(self, runs: dict, budget: int, enabled: bool | None = None, run_bars: bool = False,
-                 stream=None, clock=time.monotonic):
+class Progress:
+    """total units (unit: 'call', 'ride'), done_at_start of them already done (a resumed study).
+    counts_points: the line says how many points were simulated (simulated() counts them)."""
+
+    def __init__(self, total: int, unit: str, name: str, done_at_start: int = 0, enabled: bool | None = None,
+                 counts_points: bool = False, stream=None, clock=time.monotonic):
         self.stream = stream or sys.stderr
         self.enabled = enabled is not False
         self.on_terminal = self.enabled and self.stream.isatty()
         self.clock = clock
-        self.total = budget * len(runs)
-        self.done_at_start = sum(r.search.calls for r in runs.values())
-        self.done = self.done_at_start
+        self.unit = unit
+        self.total = total
+        self.done_at_start = self.done = done_at_start
+        self.counts_points = counts_points
         self.points = 0
         self.started = self.last_line_time = clock()
-        self.last_line_calls = self.done
-        self.bars = {}
+        self.last_line_done = self.done
+        self._lock = threading.Lock()
         self.overall = None
         if self.on_terminal:
-            self.overall = tqdm(total=self.total, initial=self.done, desc="study", unit="call", leave=False,
-                                dynamic_ncols=True, file=self.stream)
-            if run_bars:
-                for position, (run_id, run) in enumerate(runs.items(), 1):
-                    self.bars[run_id] = tqdm(total=budget, initial=run.search.calls, desc=f"{run_id:<22}",
-                                             unit="call", position=position, leave=False, dynamic_ncols=True,
-                                             file=self.stream)
+            self.overall = self.bar(total, done_at_start, name)
 
-    def simulated(self, wall_time: float) -> None:
+    def bar(self, total: int, initial: int, name: str, position: int = 0) -> tqdm:
+        """A bar of these units that is cleared when closed."""
+        return tqdm(total=total, initial=initial, desc=name, unit=self.unit, position=position, leave=False,
+                    dynamic_ncols=True, file=self.stream)
+
+    def simulated(self, wall_time: float = 0.0) -> None:
         """A point came back from a worker."""
-        self.points += 1
+        with self._lock:
+            self.points += 1
+            if self.overall is not None and self.counts_points:
+                rate = self.points / max(self.clock() - self.started, 1e-9)
+                self.overall.set_postfix_str(f"{rate:.1f} points/s simulated", refresh=False)
+
+    def count(self, units: int) -> None:
+        """units more units are done."""
+        with self._lock:
+            self.done += units
+            if self.overall is not None:
+                self.overall.update(units)
+            elif self.enabled and self._line_due():
+                self._line()
+
+    def _line_due(self) -> bool:
+        if self.done >= self.total:
+            return False              # the command's own finish line says it
+        every = max(1, round(LINE_EVERY_SHARE * self.total))
+        return (self.done - self.last_line_done >= every
+                or self.clock() - self.last_line_time >= LINE_EVERY_SECONDS)
+
+    def _line(self) -> None:
+        now = self.clock()
+        elapsed = now - self.started
+        made = self.done - self.done_at_start
+        left_text = duration_text(elapsed / made * (self.total - self.done)) if made else "unknown"
+        points = f"{self.points} points simulated, " if self.counts_points else ""
+        print(f"progress: {self.done}/{self.total} {self.unit}s ({100 * self.done / self.total:.0f} %), "
+              f"{points}{duration_text(elapsed)} elapsed, about {left_text} left",
+              file=self.stream, flush=True)
+        self.last_line_time, self.last_line_done = now, self.done
+
+    def close(self) -> None:
         if self.overall is not None:
-            rate = self.points / max(self.clock() - self.started, 1e-9)
-            self.overall.set_postfix_str(f"{rate:.1f} points/s simulated", refresh=False)
+            self.overall.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class StudyProgress(Progress):
+    """The study's calls, the points its workers simulated, and on request a bar per run."""
+
+    def __init__(self, runs: dict, budget: int, enabled: bool | None = None, run_bars: bool = False,
+                 stream=None, clock=time.monotonic):
+        super().__init__(budget * len(runs), "call", "study", sum(r.search.calls for r in runs.values()),
+                         enabled, counts_points=True, stream=stream, clock=clock)
+        self.bars = {}
+        if self.on_terminal and run_bars:
+            for position, (run_id, run) in enumerate(runs.items(), 1):
+                self.bars[run_id] = self.bar(budget, run.search.calls, f"{run_id:<22}", position)
 
     def update(self, run) -> None:
         """A run was told its scores: its own bar follows."""
@@ -67,34 +126,7 @@ class StudyProgress:
             bar.update(run.search.calls - bar.n)
             bar.set_postfix_str(f"best {run.search.best_f:.5g}", refresh=False)
 
-    def count(self, calls: int) -> None:
-        """calls more calls are done."""
-        self.done += calls
-        if self.overall is not None:
-            self.overall.update(calls)
-        elif self.enabled and self._line_due():
-            self._line()
-
-    def _line_due(self) -> bool:
-        if self.done >= self.total:
-            return False              # the study's own finish line says it
-        every = max(1, round(LINE_EVERY_SHARE * self.total))
-        return (self.done - self.last_line_calls >= every
-                or self.clock() - self.last_line_time >= LINE_EVERY_SECONDS)
-
-    def _line(self) -> None:
-        now = self.clock()
-        elapsed = now - self.started
-        made = self.done - self.done_at_start
-        left = elapsed / made * (self.total - self.done) if made else float("nan")
-        left_text = duration_text(left) if made else "unknown"
-        print(f"progress: {self.done}/{self.total} calls ({100 * self.done / self.total:.0f} %), "
-              f"{self.points} points simulated, {duration_text(elapsed)} elapsed, about {left_text} left",
-              file=self.stream, flush=True)
-        self.last_line_time, self.last_line_calls = now, self.done
-
     def close(self) -> None:
         for bar in self.bars.values():
             bar.close()
-        if self.overall is not None:
-            self.overall.close()
+        super().close()
