@@ -9,7 +9,7 @@ from concurrent.futures import CancelledError
 import psutil
 import pytest
 
-from orchestrator.sim.workers import GuardedPool, WorkerLost, WorkerStartFailed
+from orchestrator.sim.workers import GuardedPool, WorkerLost, WorkerStartFailed, note
 
 
 def square(x):
@@ -35,6 +35,13 @@ def fail(_):
 
 def refuse_to_start():
     raise FileNotFoundError("no FMU here")
+
+
+def count_to(n, pause=0.0):
+    for i in range(1, n + 1):
+        note(i)
+        time.sleep(pause)
+    return "counted"
 
 
 def test_results_come_back_in_order_of_submission():
@@ -168,3 +175,32 @@ def test_a_worker_whose_pool_is_gone_before_it_is_ready_leaves_quietly():
     finally:
         signal.signal(signal.SIGINT, previous)
         worker_end.close()
+
+
+def test_a_task_notes_how_far_it_got_before_its_result():
+    heard = []
+    with GuardedPool(1) as pool:
+        future = pool.submit_noted(heard.append, count_to, 5)
+        assert future.result() == "counted"
+        assert heard == [1, 2, 3, 4, 5]
+        assert pool.submit(count_to, 2).result() == "counted"      # no listener: notes are dropped
+
+
+def test_a_note_outside_a_pool_does_nothing():
+    assert count_to(3) == "counted"
+
+
+def test_a_failing_listener_is_dropped_and_the_pool_goes_on(capsys):
+    def refuse(value):
+        raise ValueError("bad listener")
+
+    with GuardedPool(1) as pool:
+        assert pool.submit_noted(refuse, count_to, 3).result(timeout=60) == "counted"
+        assert pool.submit(square, 5).result(timeout=60) == 25
+    assert capsys.readouterr().err.count("ValueError: bad listener") == 1     # once, not per note
+
+
+def test_a_task_that_keeps_noting_is_still_stopped_at_the_time_limit():
+    with GuardedPool(1, task_timeout=0.5) as pool:
+        with pytest.raises(WorkerLost, match="wall-clock limit"):
+            pool.submit_noted(lambda value: None, count_to, 1000, 0.01).result(timeout=60)

@@ -8,6 +8,9 @@ result. A task that runs past the pool's time limit (a hang) fails with WorkerLo
 once: a rerun would hang again. Workers run an initializer once, so expensive state (the
 loaded FMU, parsed terrain tables) lives as long as the worker. Workers ignore SIGINT:
 Ctrl-C reaches the caller, which stops them.
+
+A running task may tell its caller how far it got (`note`, e.g. the rides done): the
+pool hands each note to the listener given at `submit_noted`, in its dispatcher thread.
 """
 from __future__ import annotations
 
@@ -36,6 +39,17 @@ class WorkerDiedStarting(WorkerStartFailed):
     """A worker process died before it was ready (killed, or crashed in the initializer)."""
 
 
+NOTE = "note"          # in a worker's reply, in place of ok: a note, the task still runs
+_send_note = None      # in a worker, while a task runs: sends a note of that task
+
+
+def note(value) -> None:
+    """Tell the pool owner something about the running task; nothing outside a pool's
+    worker (a task run in place, or on Dask)."""
+    if _send_note is not None:
+        _send_note(value)
+
+
 def _worker_main(connection, initializer, initargs):
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is the pool owner's to handle
     try:
@@ -57,16 +71,22 @@ def _worker_main(connection, initializer, initargs):
             return
         if message is None:
             return
-        task_id, fn, args, kwargs = message
         try:
-            reply = (task_id, True, fn(*args, **kwargs))
-        except BaseException as error:       # report it; the worker stays usable
-            reply = (task_id, False, RuntimeError(f"{type(error).__name__}: {error}\n"
-                                                  f"{traceback.format_exc()}"))
-        try:
-            connection.send(reply)
+            connection.send(_run_task(connection, *message))
         except OSError:                      # the pool went away while this task ran
             return
+
+
+def _run_task(connection, task_id, fn, args, kwargs) -> tuple:
+    """The reply to a task: (task_id, ok, its result or error); its notes are sent meanwhile."""
+    global _send_note
+    _send_note = lambda value: connection.send((task_id, NOTE, value))    # noqa: E731
+    try:
+        return task_id, True, fn(*args, **kwargs)
+    except BaseException as error:       # report it; the worker stays usable
+        return task_id, False, RuntimeError(f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
+    finally:
+        _send_note = None
 
 
 @dataclass
@@ -77,6 +97,7 @@ class _Task:
     kwargs: dict
     future: Future
     exit_codes: list = field(default_factory=list)   # of the workers that died running it
+    on_note: object = None                           # called with each note the task sends
 
     def drop(self) -> None:
         """Resolve the future as cancelled, also when it had already started."""
@@ -160,11 +181,16 @@ class GuardedPool(Executor):
                     raise
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
+        return self.submit_noted(None, fn, *args, **kwargs)
+
+    def submit_noted(self, on_note, fn, /, *args, **kwargs) -> Future:
+        """submit, with on_note(value) called (in the dispatcher thread) for each note the task
+        sends; a task run again after a lost worker sends its notes again."""
         future = Future()
         with self._lock:
             if self._closing:
                 raise RuntimeError("cannot submit to a pool that is shut down")
-            self._pending.append(_Task(next(self._ids), fn, args, kwargs, future))
+            self._pending.append(_Task(next(self._ids), fn, args, kwargs, future, on_note=on_note))
         self._wake_writer.send(b"")
         return future
 
@@ -239,9 +265,12 @@ class GuardedPool(Executor):
             except (EOFError, OSError):
                 pass
             else:
-                worker.task = worker.deadline = None
-                (task.future.set_result if ok else task.future.set_exception)(value)
-                return
+                if ok != NOTE:
+                    worker.task = worker.deadline = None
+                    (task.future.set_result if ok else task.future.set_exception)(value)
+                    return
+                self._hand_note(task, value)
+                ready = ()       # the worker is well; a noisy task keeps its time limit all the same
         if worker.connection in ready or worker.process.sentinel in ready:
             worker.process.join(timeout=1)
             self._worker_died(worker, task)
@@ -249,6 +278,17 @@ class GuardedPool(Executor):
             task.future.set_exception(WorkerLost(
                 f"the task exceeded the wall-clock limit of {self.task_timeout:g} s"))
             self._retire(worker)
+
+    @staticmethod
+    def _hand_note(task: _Task, value) -> None:
+        """A listener that fails is dropped, with its traceback: a note must not stop the pool."""
+        if task.on_note is None:
+            return
+        try:
+            task.on_note(value)
+        except Exception:
+            traceback.print_exc()
+            task.on_note = None
 
     def _worker_died(self, worker: _Worker, task: _Task):
         """Run the task again on a fresh worker, unless it has killed max_attempts of them."""
