@@ -95,10 +95,15 @@ def command_simulate(args) -> int:
     trace_seeds = args.trace_seeds if args.trace_seeds is not None else problem.settings.seeds[:1]
     measured = _measured_telemetry(args.telemetry_file, x, problem.settings) if args.telemetry_file else None
     report = simulate.simulate_design(x, problem, Path(args.out) / "terrain", trace_seeds, args.trace_interval,
-                                      args.fmu, measured)
+                                      args.fmu, measured, progress=_progress(args))
     simulation.write(report, args.out)
     print(simulation.format_report(report, Path(args.out)))
     return 0
+
+
+def _progress(args) -> bool | None:
+    """None: progress as fits stderr (a bar on a terminal, lines off it); False: none."""
+    return False if args.no_progress else None
 
 
 def _measured_telemetry(path: str, x, settings: EvaluationSettings):
@@ -206,7 +211,7 @@ def _run_study(study, args) -> int:
           f"{len(study.settings.seeds)} terrain seeds{speeds}, {where}", file=sys.stderr)
     started = time.perf_counter()
     with _executor(study, scheduler, workers) as executor:
-        study.execute(executor, progress=False if args.no_progress else None, run_bars=args.run_bars)
+        study.execute(executor, progress=_progress(args), run_bars=args.run_bars)
     print(f"finished in {time.perf_counter() - started:.1f} s; results in {study.directory}/", file=sys.stderr)
     return _report(study.directory, quiet=args.no_progress)
 
@@ -251,7 +256,8 @@ def command_compare(args) -> int:
     default_seeds = problem.settings.seeds if problem else tuple(range(101, 121))
     seeds = (args.seeds or default_seeds) if args.rescore else None
     result = compare.compare_tunings(args.inputs, Path(args.out), rescore_seeds=seeds, fmu_path=args.fmu,
-                                     workers=args.workers, all_runs=args.all_runs, problem=problem)
+                                     workers=args.workers, all_runs=args.all_runs, problem=problem,
+                                     progress=_progress(args))
     comparison.write_comparison(result)
     print(comparison.format_comparison(result))
     return 0
@@ -333,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "the simulated telemetry")
     sim.add_argument("--out", default="results/simulate", help="output folder (default: %(default)s)")
     sim.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu, built if missing)")
+    add_no_progress(sim, "rides")
     sim.set_defaults(handler=command_simulate)
 
     run = commands.add_parser("run", help="run the study (default: the paper's 7 optimizers x 3 weightings)")
@@ -351,8 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--scheduler", help="score on Dask: tcp://HOST:PORT, or local:N for a LocalCluster "
                                          "of N workers (needs `pip install -e '.[dask]'`)")
     run.add_argument("--resume", metavar="DIR", help="continue the killed study in DIR")
-    run.add_argument("--no-progress", action="store_true",
-                     help="no progress: no bar on a terminal, no progress lines off it")
+    add_no_progress(run, "calls")
     run.add_argument("--run-bars", action="store_true", help="on a terminal, a bar per run below the study's")
     run.set_defaults(handler=command_run)
 
@@ -371,6 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", default="results/compare", help="output folder (default: %(default)s)")
     cmp_.add_argument("--workers", type=int, help="worker processes for scoring")
     cmp_.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu)")
+    add_no_progress(cmp_, "rides")
     cmp_.set_defaults(handler=command_compare)
 
     ter = commands.add_parser("terrain", help="export a seed's terrain table as CSV for any FMI tool")
@@ -403,6 +410,13 @@ def build_parser() -> argparse.ArgumentParser:
     ssp_.add_argument("--fmu", help="FMU to pack (default: build/QuarterBike.fmu, built if missing)")
     ssp_.set_defaults(handler=command_ssp)
     return parser
+
+
+def add_no_progress(command: argparse.ArgumentParser, units: str) -> None:
+    """The same flag on every long command."""
+    command.add_argument("--no-progress", action="store_true",
+                         help=f"no progress on stderr: no bar on a terminal, no lines off it (the {units} "
+                              f"done at most every 10 %% or 30 s, the time left)")
 
 
 class OneLineErrorParser(argparse.ArgumentParser):

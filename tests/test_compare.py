@@ -280,7 +280,7 @@ def test_every_tuning_is_judged_on_the_settings_seeds(tmp_path, fmu_path, monkey
     from orchestrator.sim import tasks
     original = tasks.evaluate_points
     monkeypatch.setattr(tasks, "evaluate_points",
-                        lambda pool, points: evaluated.append(len(points)) or original(pool, points))
+                        lambda pool, points, *counting: evaluated.append(len(points)) or original(pool, points, *counting))
     result = run_compare([csv], tmp_path / "out", fmu_path=fmu_path, workers=2, settings=settings)
     assert evaluated == [3]
     assert result.settings.seeds == (1, 2) and result.telemetry_seeds == (1,)

@@ -23,6 +23,7 @@ import pandas as pd
 from .. import design, limits
 from ..problem import EvaluationSettings, TuningProblem, format_seed_list, format_speeds
 from ..study.folder import StudyFolder
+from ..study.progress import Progress
 from . import rider, telemetry
 from .telemetry import Telemetry
 from .tunings import TUNING_COLUMNS, load_tunings, study_name
@@ -173,7 +174,7 @@ def _judgement_notes(settings: EvaluationSettings, study: str | None, given: boo
 
 
 def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None, all_runs=False,
-                    problem: TuningProblem | None = None) -> CompareResult:
+                    problem: TuningProblem | None = None, progress: bool | None = None) -> CompareResult:
     """Compare the tunings of ``inputs`` and write comparison.csv/.md/.png and
     comparison_telemetry.png into ``out_dir``; when two or more inputs are study directories
     (with an evaluations.csv), write_comparison adds comparison_profiles.csv/.png, their runs'
@@ -194,7 +195,8 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
     ``problem`` (default: the first study's, see above) gives the settings.
     Points are scored in guarded worker processes
     (``workers``: default one per core, at most one per tuning); terrain tables go to
-    ``out_dir/terrain``."""
+    ``out_dir/terrain``. ``progress``: None to show the scoring rides done as fits the
+    terminal (study/progress.py), False for none."""
     from ..sim import tasks     # here, not above: the reports import this module without fmpy
     tunings = load_tunings(inputs, all_runs)
     inputs = [inputs] if isinstance(inputs, (str, os.PathLike)) else list(inputs)
@@ -215,10 +217,11 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
     points = [tunings.loc[i, list(design.NAMES)].to_numpy(dtype=float) for i in tunings.index]
     workers = max(1, min(len(points), workers or os.cpu_count() or 1))
 
-    with tasks.make_pool(scoring, out_dir / "terrain", fmu_path, workers) as pool:
+    with tasks.make_pool(scoring, out_dir / "terrain", fmu_path, workers) as pool, \
+            Progress(len(points) * scoring.rides_per_point, "ride", "compare", enabled=progress) as rides_done:
         static_futures = [pool.submit(tasks.static_in_worker, x) for x in points]
         trace_futures = [pool.submit(tasks.traces_in_worker, x, traced_seeds, TRACE_INTERVAL) for x in points]
-        judged = tasks.evaluate_points(pool, points)
+        judged = tasks.evaluate_points(pool, points, rides_done.count, scoring.rides_per_point)
         statics = [tasks.result_or(future, lambda lost: None) for future in static_futures]
         sags = [limits.sag_percent(s) if s is not None else math.nan for s in statics]
         telemetries = _tuning_telemetry(list(tunings["label"]), points, sags, trace_futures,

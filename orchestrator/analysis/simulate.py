@@ -3,7 +3,8 @@ speeds, if any): its score under each weighting, its plausibility verdict and th
 sits on, its traces on chosen seeds, the rider's summary (its ride events over every scored
 ride) and the telemetry over the traced seeds (optionally against a measured record).
 Traces ride the terrain's own speed. The point is scored in a guarded worker process, like a
-study's, so it scores exactly as the study that posed the problem did.
+study's, so it scores exactly as the study that posed the problem did; its rides are counted
+as they finish, for the progress (study/progress.py).
 
 reports/simulation.py writes what this computes.
 """
@@ -17,6 +18,7 @@ import pandas as pd
 from .. import design, limits
 from ..problem import TuningProblem, format_seed_list
 from ..sim.outcomes import PointResult, failed_point
+from ..study.progress import Progress
 from . import rider, telemetry
 from .telemetry import Telemetry
 
@@ -39,15 +41,22 @@ class SimulationReport:
 
 
 def simulate_design(x, problem: TuningProblem, terrain_dir: str | Path, trace_seeds, trace_interval: float,
-                    fmu_path=None, measured: Telemetry | None = None) -> SimulationReport:
+                    fmu_path=None, measured: Telemetry | None = None, progress: bool | None = None
+                    ) -> SimulationReport:
     """Score x on the problem's rides and trace trace_seeds; a design violating a sign
-    constraint is a ValueError: there is nothing to simulate."""
+    constraint is a ValueError: there is nothing to simulate. progress: None to show the
+    rides done as fits the terminal, False for none."""
     from ..sim import tasks     # here, not above: the reports import this module without fmpy
     unphysical = design.unphysical_reason(x)
     if unphysical:
         raise ValueError(f"unphysical design, not simulated: {unphysical}")
-    with tasks.make_pool(problem.settings, terrain_dir, fmu_path, workers=1) as pool:
-        future = pool.submit(tasks.inspect_in_worker, x, list(trace_seeds), trace_interval)
+    trace_seeds = list(trace_seeds)
+    rides = problem.settings.rides_per_point + len(trace_seeds)      # scored, then traced
+    # The progress starts once the worker is ready, so that the time left is the rides'.
+    with tasks.make_pool(problem.settings, terrain_dir, fmu_path, workers=1) as pool, \
+            Progress(rides, "ride", "simulate", enabled=progress) as rides_done:
+        future = tasks.submit_counting_rides(pool, rides_done.count, rides, tasks.inspect_in_worker, x,
+                                             trace_seeds, trace_interval)
         point, static, traces = tasks.result_or(future, lambda lost: (failed_point(x, str(lost)), {}, {}))
     summary = {}
     if static:

@@ -91,8 +91,9 @@ class Evaluator:
         return self.instance(seed, speed).initial_outputs(self._reals(x), {**self._integers, "start_mode": 0},
                                                           self.table(seed, speed), self.settings.solver.rtol)
 
-    def evaluate(self, x) -> PointResult:
-        """The point's objectives over every seed at every speed; stops at the first failed ride."""
+    def evaluate(self, x, on_ride=None) -> PointResult:
+        """The point's objectives over every seed at every speed; stops at the first failed ride.
+        on_ride(outcome), if given, follows each ride (a caller's progress); it changes nothing."""
         x = design.as_vector(x)
         started = time.perf_counter()
         unphysical = unphysical_point(x)
@@ -103,6 +104,8 @@ class Evaluator:
         for speed, seed in itertools.product(self.settings.ridden_speeds, self.settings.seeds):
             outcome = self.ride(x, seed, reals=reals, speed=speed)       # no trace: none was asked for
             rides.append(outcome)
+            if on_ride is not None:
+                on_ride(outcome)
             if outcome.failed:
                 break
         wall_time = time.perf_counter() - started

@@ -3,10 +3,13 @@
 A worker process (of the local guarded pool, or a Dask worker) loads the FMU and one
 instance per terrain table once (`start_worker`), then runs the tasks below against that
 evaluator. A task whose worker crashed or hung on every attempt fails with WorkerLost:
-`result_or` is the one place that becomes a result.
+`result_or` is the one place that becomes a result. Asked to (`note_rides`), a task notes
+the rides it has done so far as it goes (workers.note), so that a caller can count them
+(`submit_counting_rides`).
 """
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import pandas as pd
@@ -16,7 +19,7 @@ from ..problem import EvaluationSettings
 from .evaluator import Evaluator, ensure_tables
 from .fmu import locate_fmu
 from .outcomes import PointResult, failed_point
-from .workers import GuardedPool, WorkerLost
+from .workers import GuardedPool, WorkerLost, note
 
 _worker_evaluator: Evaluator | None = None
 
@@ -43,9 +46,15 @@ def stop_worker() -> None:
 
 # ---- Tasks ----------------------------------------------------------------------------------
 
-def evaluate_in_worker(x) -> PointResult:
+def ride_notes():
+    """A callback for after each ride of a task: notes the rides done so far."""
+    done = itertools.count(1)
+    return lambda *_: note(next(done))
+
+
+def evaluate_in_worker(x, note_rides: bool = False) -> PointResult:
     """Design x scored over every ride of the worker's settings."""
-    return worker_evaluator().evaluate(x)
+    return worker_evaluator().evaluate(x, on_ride=ride_notes() if note_rides else None)
 
 
 def static_in_worker(x) -> dict[str, float] | None:
@@ -73,13 +82,18 @@ def traces_in_worker(x, seeds, interval: float) -> list[pd.DataFrame]:
     return [ride.trace for ride in rides if not ride.failed]
 
 
-def inspect_in_worker(x, trace_seeds, interval: float):
+def inspect_in_worker(x, trace_seeds, interval: float, note_rides: bool = False):
     """A design looked at whole: its score, static equilibrium and traces on trace_seeds
     (a failed ride's trace too, up to where it failed)."""
     evaluator = worker_evaluator()
-    point = evaluator.evaluate(x)
+    ride_done = ride_notes() if note_rides else None
+    point = evaluator.evaluate(x, on_ride=ride_done)
     static = evaluator.static_outputs(x)
-    traces = {seed: evaluator.ride(x, seed, interval).trace for seed in trace_seeds}
+    traces = {}
+    for seed in trace_seeds:
+        traces[seed] = evaluator.ride(x, seed, interval).trace
+        if ride_done:
+            ride_done()
     return point, static, traces
 
 
@@ -101,8 +115,31 @@ def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=No
                        task_timeout=settings.solver.run_time_limit * settings.rides_per_point)
 
 
-def evaluate_points(pool, points) -> list[PointResult]:
+def submit_counting_rides(pool: GuardedPool, on_rides, rides: int, fn, /, *args):
+    """pool.submit(fn, *args, note_rides=True), on_rides(n) called (in the pool's dispatcher
+    thread) whenever n more of the task's rides are done, and for the rest of its rides when
+    it ends (a failed ride ends a point early). A task run again after a lost worker counts
+    only the rides past those its first attempt did, so the count never goes back."""
+    counted = 0
+
+    def count_up_to(done: int) -> None:
+        nonlocal counted
+        if done > counted:
+            on_rides(done - counted)
+            counted = done
+
+    future = pool.submit_noted(count_up_to, fn, *args, note_rides=True)
+    future.add_done_callback(lambda _: count_up_to(rides))
+    return future
+
+
+def evaluate_points(pool, points, on_rides=None, rides_per_point: int = 0) -> list[PointResult]:
     """Score points on the pool; a point that hung, or killed its worker on every attempt,
-    becomes a recorded failure."""
-    futures = [pool.submit(evaluate_in_worker, design.as_vector(x)) for x in points]
+    becomes a recorded failure. on_rides: counts their rides_per_point rides each as they
+    finish (submit_counting_rides)."""
+    if on_rides is None:
+        futures = [pool.submit(evaluate_in_worker, design.as_vector(x)) for x in points]
+    else:
+        futures = [submit_counting_rides(pool, on_rides, rides_per_point, evaluate_in_worker, design.as_vector(x))
+                   for x in points]
     return [result_or(future, lambda lost, x=x: failed_point(x, str(lost))) for x, future in zip(points, futures)]

@@ -15,6 +15,7 @@ pool hands each note to the listener given at `submit_noted`, in its dispatcher 
 from __future__ import annotations
 
 import collections
+import contextlib
 import itertools
 import multiprocessing
 import os
@@ -281,14 +282,16 @@ class GuardedPool(Executor):
 
     @staticmethod
     def _hand_note(task: _Task, value) -> None:
-        """A listener that fails is dropped, with its traceback: a note must not stop the pool."""
+        """A listener that fails is dropped, with its traceback: a note must not stop the pool
+        (nor its traceback, when stderr is gone)."""
         if task.on_note is None:
             return
         try:
             task.on_note(value)
         except Exception:
-            traceback.print_exc()
             task.on_note = None
+            with contextlib.suppress(OSError):
+                traceback.print_exc()
 
     def _worker_died(self, worker: _Worker, task: _Task):
         """Run the task again on a fresh worker, unless it has killed max_attempts of them."""

@@ -73,9 +73,11 @@ class Progress:
         """units more units are done."""
         with self._lock:
             self.done += units
+            if not self.enabled:
+                return
             if self.overall is not None:
                 self.overall.update(units)
-            elif self.enabled and self._line_due():
+            elif self._line_due():
                 self._line()
 
     def _line_due(self) -> bool:
@@ -91,14 +93,20 @@ class Progress:
         made = self.done - self.done_at_start
         left_text = duration_text(elapsed / made * (self.total - self.done)) if made else "unknown"
         points = f"{self.points} points simulated, " if self.counts_points else ""
-        print(f"progress: {self.done}/{self.total} {self.unit}s ({100 * self.done / self.total:.0f} %), "
-              f"{points}{duration_text(elapsed)} elapsed, about {left_text} left",
-              file=self.stream, flush=True)
+        try:
+            print(f"progress: {self.done}/{self.total} {self.unit}s ({100 * self.done / self.total:.0f} %), "
+                  f"{points}{duration_text(elapsed)} elapsed, about {left_text} left",
+                  file=self.stream, flush=True)
+        except OSError:               # stderr is gone (a closed pipe): the work goes on without it
+            self.enabled = False
         self.last_line_time, self.last_line_done = now, self.done
 
     def close(self) -> None:
-        if self.overall is not None:
-            self.overall.close()
+        """Clear the bar; a count that comes later (a worker stopped on Ctrl-C) shows nothing."""
+        with self._lock:
+            self.enabled = False
+            if self.overall is not None:
+                self.overall.close()
 
     def __enter__(self):
         return self
