@@ -97,8 +97,9 @@ class Evaluator:
         return self.instance(seed, spec).initial_outputs(self._reals(x), {**self._integers, "start_mode": 0},
                                                          self.table(seed, spec), self.settings.solver.rtol)
 
-    def evaluate(self, x) -> PointResult:
-        """The point's objectives over every seed in every condition; stops at the first failed ride."""
+    def evaluate(self, x, on_ride=None) -> PointResult:
+        """The point's objectives over every seed in every condition; stops at the first failed
+        ride. on_ride(outcome), if given, follows each ride (a caller's progress); it changes nothing."""
         x = design.as_vector(x)
         started = time.perf_counter()
         unphysical = unphysical_point(x)
@@ -109,6 +110,8 @@ class Evaluator:
         for condition, seed in itertools.product(self.settings.conditions, self.settings.seeds):
             outcome = self.ride(x, seed, reals=reals, condition=condition)    # no trace: none was asked for
             rides.append(outcome)
+            if on_ride is not None:
+                on_ride(outcome)
             if outcome.failed:
                 break
         wall_time = time.perf_counter() - started
