@@ -1,7 +1,8 @@
 """`simulate`: one design looked at whole, on its problem's terrain seeds (in each of its
 ride conditions: its speeds, or the terrains of its mix): its score under each weighting, its
-plausibility verdict and the limits it sits on, its traces on chosen seeds, the rider's summary (its ride events over every scored
-ride) and the telemetry over the traced seeds (optionally against a measured record).
+plausibility verdict and the limits it sits on, its traces on chosen seeds, the rider's
+summary (its ride events over every scored ride) and the telemetry over the traced seeds
+(optionally against a measured record).
 Traces ride the problem's terrain at its own speed (a mix's first terrain). The point is
 scored in a guarded worker process, like a study's, so it scores exactly as the study that
 posed the problem did; its rides are counted as they finish, for the progress
