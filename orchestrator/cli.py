@@ -82,8 +82,9 @@ def _design(args) -> np.ndarray:
     if args.from_csv:
         table = tunings.read_design_csv(Path(args.from_csv))
         return tunings.tuning_design(tunings.pick_tuning(table, f"'{args.from_csv}'", args.row, weighting))
-    if args.weighting or args.row:
-        raise ValueError("--row and --weighting choose a row of --from-csv or --study: add one of them")
+    if args.row or (args.weighting and not args.sensitivity):
+        raise ValueError("--row and --weighting choose a row of --from-csv or --study: add one of them "
+                         "(--weighting also chooses the weighting of --sensitivity)")
     return design.parse(args.design)
 
 
@@ -98,7 +99,21 @@ def command_simulate(args) -> int:
                                       args.fmu, measured)
     simulation.write(report, args.out)
     print(simulation.format_report(report, Path(args.out)))
+    if args.sensitivity:
+        _simulate_sweeps(args, problem, report)
     return 0
+
+
+def _simulate_sweeps(args, problem: TuningProblem, report) -> None:
+    """--sensitivity: the design's sweeps for each of the problem's weightings (or --weighting's)."""
+    from .analysis import sensitivity, tunings
+    from .reports import sensitivity as sensitivity_report
+    weightings = [tunings.parse_weighting(args.weighting)] if args.weighting else list(problem.weightings)
+    tables = sensitivity.sweep_design(report.point.x, problem, weightings, Path(args.out) / "terrain", args.fmu,
+                                      scored=report.point)
+    print("sensitivity, each parameter swept alone (the others held):")
+    for _, table, png in sensitivity_report.write_sweeps(tables, args.out):
+        print("\n".join(sensitivity_report.summary_lines(table, str(png), str(png.with_suffix(".csv")))))
 
 
 def _measured_telemetry(path: str, x, settings: EvaluationSettings):
@@ -331,6 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--telemetry-file", metavar="FILE",
                      help="a measured travel record, CSV time,travel (s, %% of stroke), to draw over "
                           "the simulated telemetry")
+    sim.add_argument("--sensitivity", action="store_true",
+                     help="also sweep each parameter alone around the design (the others held) and write "
+                          "sensitivity_w<w_gf>-<w_rc>.csv and .png for each weighting (or --weighting's)")
     sim.add_argument("--out", default="results/simulate", help="output folder (default: %(default)s)")
     sim.add_argument("--fmu", help="FMU to use (default: build/QuarterBike.fmu, built if missing)")
     sim.set_defaults(handler=command_simulate)

@@ -45,3 +45,22 @@ def implied_k1(trace: pd.DataFrame, ramp_rate: float = ModelConstants.ramp_rate)
     ratio = trace["k1_mod"].to_numpy(dtype=float) / spring_multiplier(trace["x1"], ramp_rate)
     ratio = ratio[np.isfinite(ratio)]
     return float(np.median(ratio)) if ratio.size else math.nan
+
+
+def k1_for_sag(sag_percent: float, model: ModelConstants = ModelConstants()) -> float:
+    """The spring rate k1 [N/m] that sets the frame at sag_percent of travel at rest.
+
+    At static equilibrium the frame's own balance (a1 = 0 at rest) is k1_mod * d1 = -m1 * g,
+    whatever the tire does; with d1 = x1 * travel and sag = -x1 that is
+    k1 = m1 g / (travel * sag * spring_multiplier(-sag))."""
+    sag = sag_percent / 100.0
+    return model.m1 * model.g / (model.travel * sag * float(spring_multiplier(-sag, model.ramp_rate)))
+
+
+def sag_for_k1(k1: float, model: ModelConstants = ModelConstants()) -> float:
+    """The static sag, % of travel, that spring rate k1 [N/m] gives: k1_for_sag's inverse
+    (sag * spring_multiplier(-sag) rises with sag for the model's ramp, so the root is unique)."""
+    from scipy.optimize import brentq
+    if model.m1 * model.g == 0:
+        return 0.0
+    return brentq(lambda sag: k1_for_sag(sag, model) - k1, 1e-6, 200.0, xtol=1e-12, rtol=1e-14)

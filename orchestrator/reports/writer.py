@@ -19,6 +19,9 @@ call), ``runs.csv`` (one row per finished run), ``config.toml`` (the resolved co
   several trials): the data profiles of reports/profiles.py, the fraction of each
   optimizer's trials that came within tau of the best score any run of the weighting found,
   against objective calls; tau = 1e-1 and 1e-3.
+- ``sensitivity_w{w_gf}-{w_rc}.png`` from each ``sensitivity_w{w_gf}-{w_rc}.csv`` the study
+  wrote when it finished (each weighting's best swept one parameter at a time;
+  reports/sensitivity.py).
 - ``summary.md``: a short report that gathers all of the above; it opens with a warning
   naming every implausible best design and why.
 
@@ -41,7 +44,7 @@ from .formatting import bullets, display_name, markdown_table, score_text, weigh
 from ..study.reading import StudyResults, config_value, load_study, unmoved_runs
 from .pareto import pareto_front
 from .profiles import TAUS, study_profiles
-from . import reweighted
+from . import reweighted, sensitivity
 from .tables import Table1, table1, table2, table2_markdown
 
 
@@ -83,8 +86,11 @@ def _write_all(study: StudyResults, out: Path, rank_method: str) -> list[Path]:
     written += profiles
     best_per_weighting = _write_reweighted(study, out, notes)
     written += [out / "reweighted.csv"] if best_per_weighting else []
+    sweeps = sensitivity.write_figures(out, notes)
+    written += [png for _, _, png in sweeps]
     written.append(_write(out / "summary.md", _summary(study, t1, t2, t2_md, convergence, final_path,
-                                                      traces, front, profiles, notes, best_per_weighting)))
+                                                      traces, front, profiles, notes, best_per_weighting,
+                                                      sweeps)))
     return written
 
 
@@ -136,7 +142,7 @@ def _write_table1(study: StudyResults, t1: Table1, out: Path) -> list[Path]:
 # --------------------------------------------------------------------------- summary.md
 
 def _summary(study: StudyResults, t1: Table1, t2: pd.DataFrame, t2_md: str, convergence, final_path,
-             traces, front, profiles, notes, best_per_weighting=()) -> str:
+             traces, front, profiles, notes, best_per_weighting=(), sweeps=()) -> str:
     lines = [f"# Study `{study.name}`", "", *_implausible_warning(t2), *_overview(study), ""]
     if len(study.incomplete):
         lines += _incomplete_runs(study)
@@ -152,12 +158,22 @@ def _summary(study: StudyResults, t1: Table1, t2: pd.DataFrame, t2_md: str, conv
                   "[reweighted.csv](reweighted.csv): for each weighting, the best of every point the study "
                   "evaluated (any run's), scored under that weighting with its penalty.", "",
                   *best_per_weighting]
+    if sweeps:
+        lines += ["", "## Sensitivity around each weighting's best", "", _SENSITIVITY_TEXT, ""]
+        for _, table, png in sweeps:
+            lines += sensitivity.summary_lines(table, png.name, png.with_suffix(".csv").name)
     if profiles:
         lines += ["", "## Data profiles", "", *_profile_lines(profiles)]
     lines += ["", "## Calls", "", *_calls(study)]
     if notes:
         lines += ["", "## Notes", "", bullets(notes)]
     return "\n".join(lines) + "\n"
+
+
+_SENSITIVITY_TEXT = ("Each parameter swept alone around the weighting's best, the others held: the score's "
+                     "change for a -10 % and a +10 % move (in % of the best's score), and the 1 % window, the "
+                     "values over which the score stays within 1 % of the best's (… where the sweep ends "
+                     "inside it; docs/reading_results.md, Sensitivity).")
 
 
 def _profile_lines(profiles: list[Path]) -> list[str]:

@@ -68,6 +68,12 @@ def text(key, value):
     return value
 
 
+def boolean(key, value):
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key} must be true or false, got {value!r}")
+    return value
+
+
 def choice(options):
     def check(key, value):
         if value not in options:
@@ -250,6 +256,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
         "optimizers": (list(PAPER_ORDER), optimizer_list),
         "start": (design.DEFAULT.tolist(), design_vector),
         "trace_seed": (1, count(0)),
+        "sensitivity": (True, boolean),    # sweep each weighting's best when the study ends
     },
     "evaluation": {
         "seeds": (list(range(1, 21)), seeds),
@@ -453,7 +460,8 @@ def save(c: dict, path: str | Path) -> Path:
 
 # Keys that say where and how a study runs, not what it computes: a resumed study may change them.
 RUN_ONLY_KEYS = frozenset({"study.name", "study.output_dir", "study.workers", "study.scheduler",
-                           "study.fmu", "study.trace_seed", "evaluation.run_time_limit"})
+                           "study.fmu", "study.trace_seed", "study.sensitivity",
+                           "evaluation.run_time_limit"})
 
 
 def flatten(c: dict, prefix: str = "") -> dict[str, Any]:

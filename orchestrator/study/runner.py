@@ -30,7 +30,7 @@ from ..optimizers import BudgetedSearch
 from ..sim import tasks
 from ..sim.outcomes import PointResult, failed_point, unphysical_point
 from . import config as study_config
-from . import results
+from . import results, sensitivity
 from .folder import StudyFolder
 from .planning import RunSpec, runs_of, search_of
 from .progress import StudyProgress
@@ -348,6 +348,8 @@ class Study:
         summary = [self._run_row(run) for run in runs.values()]
         results.write_rows(self.directory / "runs.csv", results.RUN_COLUMNS, summary)
         self._trace_best(summary, executor)
+        if self.config["study"].get("sensitivity", True):
+            self._sweep_bests(summary, executor)
         return summary
 
     def _run_row(self, run: Run) -> dict:
@@ -367,16 +369,42 @@ class Study:
                 "failed_calls": sum(1 for r in rows if r["failed"]),
                 "wall_time": sum(r["wall_time"] for r in rows)}
 
+    def _weighting_bests(self, summary: list[dict]) -> dict[tuple, np.ndarray]:
+        """weights -> the design of the weighting's best run (the lowest finite best score)."""
+        bests = {}
+        for weights in self.problem.weightings:
+            candidates = [r for r in summary if (r["w_gf"], r["w_rc"]) == weights and math.isfinite(r["best_score"])]
+            if candidates:
+                best = min(candidates, key=lambda r: r["best_score"])
+                bests[weights] = np.array([best[n] for n in design.NAMES])
+        return bests
+
     def _trace_best(self, summary: list[dict], executor: Executor) -> None:
         """Record the trace of each weighting's best design on the trace seed, and its static
         equilibrium, for the reports (which draw its figures and telemetry sheet from them)."""
         seed = self.problem.trace_seed
-        for weights in self.problem.weightings:
-            candidates = [r for r in summary if (r["w_gf"], r["w_rc"]) == weights and math.isfinite(r["best_score"])]
-            if not candidates:
-                continue
-            best = min(candidates, key=lambda r: r["best_score"])
-            x = np.array([best[n] for n in design.NAMES])
+        for weights, x in self._weighting_bests(summary).items():
             traced = executor.submit(tasks.trace_in_worker, x, seed, TRACE_INTERVAL)
             static = executor.submit(tasks.static_in_worker, x)
             results.write_best_trace(self.folder.traces_dir, weights, seed, traced.result(), static.result())
+
+    def _sweep_bests(self, summary: list[dict], executor: Executor) -> None:
+        """reports/sensitivity_<weighting>.csv around each weighting's best that has none yet (a
+        finished study is not swept again; its resume writes the ones it lacks). The sweep
+        points are not calls: they go to no optimizer and to neither evaluations.csv nor runs.csv."""
+        lacking = {w: x for w, x in self._weighting_bests(summary).items()
+                   if not sensitivity.csv_path(self.folder.reports_dir, w).exists()}
+        if not lacking:
+            return
+        tables = sensitivity.sweep_around(lacking, self.problem, lambda points: self._score(points, executor),
+                                          known=self.cache)
+        for weights, rows in tables.items():
+            sensitivity.write_table(sensitivity.csv_path(self.folder.reports_dir, weights), rows)
+
+    def _score(self, points: list[np.ndarray], executor: Executor) -> list[PointResult]:
+        """Points scored on the study's executor, all submitted at once; a lost one is a failure."""
+        futures = [executor.submit(tasks.evaluate_in_worker, x) for x in points]
+        scored = [tasks.result_or(f, lambda lost, x=x: failed_point(x, str(lost))) for x, f in zip(points, futures)]
+        for point in scored:
+            point.rides = []           # as the cache keeps them: the table needs none
+        return scored
