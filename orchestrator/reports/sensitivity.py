@@ -2,9 +2,10 @@
 (study/sensitivity.py writes it; nothing is simulated here).
 
 The figure has one small panel per parameter: the score against the parameter's value,
-the design marked, the values where a point breaks a [constraints] limit, is implausible
-or fails shaded, the 1 % window drawn as a band under its score level. The k1 panel has
-the sag each spring rate gives on its top axis.
+the design marked, the values where a point breaks a limit (a damping ratio or a
+[constraints] limit: the penalty jumps), is implausible or fails shaded, and the 1 % window
+drawn as a band under its score level. The k1 panel has the sag each spring rate gives on
+its top axis.
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from .formatting import markdown_table
 
 WINDOW_COLOUR = "#a1d99b"
 WINDOW_LINE = "#41ab5d"
-LIMIT_COLOUR = style.RIM            # breaks a [constraints] limit: the penalty jumps
+LIMIT_COLOUR = style.RIM            # breaks a damping-ratio or [constraints] limit: the penalty jumps
 IMPLAUSIBLE_COLOUR = style.AIR      # implausible: judged, not penalized
 FAILED_COLOUR = "#525252"
 CURVE_COLOUR = style.FRAME
@@ -112,7 +113,8 @@ def _panel(ax, rows: pd.DataFrame, name: str) -> None:
 
 
 def _score_range(rows: pd.DataFrame, design_score: float, level: float) -> tuple[float, float]:
-    """The scores a panel shows: those of the points that break no limit, the design's and its
+    """The scores a panel shows: those of the points that break no limit (a penalty of 100 or
+    more would flatten the rest), the design's and its
     1 % level (so a flat curve looks flat against the window); the rest are drawn off scale."""
     scores = rows["score"].to_numpy(float)
     within = np.isfinite(scores) & (rows["broken_limits"] == "").to_numpy()
@@ -126,7 +128,7 @@ def _score_range(rows: pd.DataFrame, design_score: float, level: float) -> tuple
 
 def _shade(ax, values: np.ndarray, rows: pd.DataFrame) -> None:
     """Each point's share of the axis (to the midpoints with its neighbours), shaded when it
-    breaks a [constraints] limit, fails, or is implausible."""
+    breaks a limit, fails, or is implausible."""
     edges = np.concatenate([[values[0]], (values[1:] + values[:-1]) / 2, [values[-1]]])
     for i, (_, row) in enumerate(rows.iterrows()):
         if bool(row["failed"]):
@@ -154,8 +156,8 @@ def window_text(row) -> str:
     """The 1 % window as '0.341 to 0.711'; '…' marks an end where the sweep ended inside it."""
     if not math.isfinite(row["window_low"]):
         return "n/a"
-    low = ("…" if bool(row["window_low_open"]) else "") + f"{row['window_low']:.3g}"
-    high = f"{row['window_high']:.3g}" + ("…" if bool(row["window_high_open"]) else "")
+    low = ("…" if bool(row["window_low_open"]) else "") + f"{row['window_low']:.4g}"
+    high = f"{row['window_high']:.4g}" + ("…" if bool(row["window_high_open"]) else "")
     return f"{low} to {high}"
 
 
@@ -177,7 +179,7 @@ def _legend_handles() -> list:
     return [Line2D([], [], color=CURVE_COLOUR, marker="o", ms=3, label="score"),
             Line2D([], [], color="black", marker="*", ls="", ms=10, label="the design"),
             Patch(color=WINDOW_COLOUR, label="1 % window (score within 1 % of the design's, - -)"),
-            Patch(color=LIMIT_COLOUR, alpha=style.RIM_ALPHA, label="breaks a [constraints] limit (^: off scale)"),
+            Patch(color=LIMIT_COLOUR, alpha=style.RIM_ALPHA, label="breaks a limit: damping ratio or [constraints] (^: off scale)"),
             Patch(color=IMPLAUSIBLE_COLOUR, alpha=0.45, label="implausible"),
             Patch(color=FAILED_COLOUR, alpha=0.25, label="failed (x)")]
 
@@ -206,7 +208,7 @@ def summary_rows(table: pd.DataFrame) -> pd.DataFrame:
 def strongest(table: pd.DataFrame, within_limits: bool = False) -> tuple[str, float, str] | None:
     """The parameter whose +-10 % move changes the score most: its name, that change (the
     larger of its two moves, in % of the design's score; a failed move is infinite) and the
-    limits that move breaks. within_limits: among the moves that break no [constraints] limit.
+    limits that move breaks. within_limits: among the moves that break no limit.
     None when no move qualifies."""
     moves = []
     for name, row in summary_rows(table).iterrows():
@@ -241,6 +243,14 @@ def summary_lines(table: pd.DataFrame, png: str, csv: str) -> list[str]:
     if free is not None:
         lines[-1] += f" Of the moves that break no limit, **{free[0]}**'s changes it most, by {free[1]:.3g} %."
     body = [[p, f"{r['design_value']:.4g} {UNITS[p]}", _percent_text(r["change_minus_10_percent"]),
-             _percent_text(r["change_plus_10_percent"]), window_text(r)] for p, r in rows.iterrows()]
-    return lines + ["", markdown_table(["Parameter", "Design", "-10 %", "+10 %", "1 % window"], body,
-                                       ["l", "r", "r", "r", "r"]), ""]
+             _percent_text(r["change_plus_10_percent"]), window_text(r), lowest_text(r)] for p, r in rows.iterrows()]
+    header = ["Parameter", "Design", "-10 %", "+10 %", "1 % window", "Sweep's lowest"]
+    return lines + ["", markdown_table(header, body, ["l", "r", "r", "r", "r", "r"]), ""]
+
+
+def lowest_text(row) -> str:
+    """Where the sweep scored lowest, when that beats the design: '-5.2 % at 131'; else '-'."""
+    lowest, best = row["lowest_score"], row["design_score"]
+    if not (math.isfinite(best) and best and lowest < best):
+        return "-"
+    return f"{100.0 * (lowest - best) / abs(best):+.3g} % at {row['lowest_value']:.4g}"
