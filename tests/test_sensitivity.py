@@ -187,6 +187,17 @@ def test_the_reports_draw_sensitivity_without_fmpy():
     assert result.returncode == 0, result.stderr
 
 
+def test_the_sensitivity_key_defaults_to_true_is_checked_and_changes_no_fingerprint():
+    old = config.load(None)
+    assert old["study"]["sensitivity"] is True
+    skipped = config.load(None, {"study.sensitivity": False})
+    assert config.fingerprint(skipped) == config.fingerprint(old)     # a resume may switch it
+    without_key = {**old, "study": {k: v for k, v in old["study"].items() if k != "sensitivity"}}
+    assert config.fingerprint(config.resolve(without_key)) == config.fingerprint(old)   # an older study
+    with pytest.raises(config.ConfigError, match="study.sensitivity must be true or false"):
+        config.load(None, {"study.sensitivity": "yes"})
+
+
 # ---- Slow: a study's sweeps, their resume, simulate --sensitivity -----------------------------
 
 QUICK_STUDY = """
@@ -315,3 +326,13 @@ def test_simulate_sensitivity_sweeps_every_weighting_on_shared_points(fmu_path, 
     summary = dict(pd.read_csv(out / "summary.csv").values)
     assert float(tables["w0.5-0.5"]["design_score"][0]) == pytest.approx(float(summary["score_0.5_0.5"]), rel=1e-15)
     assert "sensitivity, each parameter swept alone" in result.stdout
+
+
+@pytest.mark.slow
+def test_simulate_sensitivity_on_a_studys_best_reproduces_the_studys_sweeps(studies, tmp_path):
+    swept, _ = studies
+    out = tmp_path / "sim"
+    result = cli("simulate", "--study", swept, "--weighting", "0.5,0.5", "--sensitivity", "--out", out)
+    assert result.returncode == 0, result.stderr
+    assert [p.name for p in out.glob("sensitivity_*.csv")] == ["sensitivity_w0.5-0.5.csv"]
+    assert (out / "sensitivity_w0.5-0.5.csv").read_bytes() == (swept / "reports" / "sensitivity_w0.5-0.5.csv").read_bytes()

@@ -12,6 +12,10 @@ searches (they are deterministic given their seed), which then carry on. Resumin
 checks that the folder's config.toml is still the one the rows were made with (its
 fingerprint, recorded at creation) and that the rows fit it, so results are never mixed.
 One process at a time runs a study: it holds DIR/.lock (flock) while it runs.
+
+When the runs are done the study traces each weighting's best and sweeps each parameter
+around it (study/sensitivity.py, reports/sensitivity_<weighting>.csv): those points are
+scored on the same pool but are no objective calls, and never rows of the CSVs above.
 """
 from __future__ import annotations
 

@@ -146,10 +146,9 @@ def score_designs(points, scorer, known=None) -> dict[tuple, PointResult]:
         key = design_key(point)
         if key in scored or key in to_score:
             continue
-        if key in known:
-            scored[key] = known[key]
-        elif unphysical_point(point):
-            scored[key] = unphysical_point(point)
+        unphysical = None if key in known else unphysical_point(point)
+        if key in known or unphysical:
+            scored[key] = known.get(key, unphysical)
         else:
             to_score[key] = design.as_vector(point)
     if to_score:
