@@ -192,7 +192,7 @@ def damping_violations(x, problem: TuningProblem) -> str:
         return ""
     broken = []
     for name, zeta in design.damping_ratios(x, s.model.m1).items():
-        label = f"zeta_{name.removeprefix('b_')} {zeta:.3g}"
+        label = f"zeta_{name.removeprefix('b_')} {zeta:.4g}"
         if zeta <= s.constraints.zeta_min:
             broken.append(f"{label} <= {s.constraints.zeta_min:g}")
         elif zeta >= s.constraints.zeta_max:
