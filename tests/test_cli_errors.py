@@ -152,7 +152,7 @@ def test_simulate_into_a_full_disk_names_the_output_folder(capsys, tmp_path, mon
     monkeypatch.setattr(pd.DataFrame, "to_csv", raising(oserror(errno.ENOSPC)))
     out = tmp_path / "sim"
     line = one_error_line(capsys, "simulate", "--seeds", "1", "--trace-seeds", "1", "--duration", "0.2",
-                          "--out", out, "--fmu", fmu_path)
+                          "--out", out, "--fmu", fmu_path, "--no-progress")   # the error is then the only line
     assert line.startswith(f"error: cannot write '{out}': No space left on device")
 
 

@@ -169,10 +169,10 @@ def start_worker_crashing_on(point, *worker_args):
     evaluator = tasks.worker_evaluator()
     evaluate = evaluator.evaluate
 
-    def crash_on_point(x):
+    def crash_on_point(x, **options):
         if np.array_equal(x, point):
             os._exit(11)                # as a segfault in the FMU would
-        return evaluate(x)
+        return evaluate(x, **options)
     evaluator.evaluate = crash_on_point
 
 
