@@ -25,7 +25,8 @@ pytestmark = pytest.mark.slow     # whole studies, sanitizers, valgrind, fuzzing
 def small_config(tmp_path, fmu_path, name, budget=40):
     return config.load(None, {"study.name": name, "study.output_dir": str(tmp_path), "study.budget": budget,
                               "study.optimizers": ["gps", "pso", "cma"], "study.weightings": [[0.5, 0.5]],
-                              "study.fmu": str(fmu_path), "evaluation.seeds": [1, 2]})
+                              "study.fmu": str(fmu_path), "evaluation.seeds": [1, 2],
+                              "study.sensitivity": False})
 
 
 def run_study(resolved, executor_factory):

@@ -28,6 +28,7 @@ STUDY = """
 name = "{name}"
 output_dir = "{out}"
 budget = 12
+sensitivity = false
 optimizers = ["gps"]
 weightings = [[0.5, 0.5]]
 

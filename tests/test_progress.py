@@ -226,7 +226,7 @@ def without_wall_times(frames: dict) -> dict:
 @pytest.mark.slow
 def test_simulate_over_many_seeds_reports_its_rides_and_prints_the_same_numbers(tmp_path):
     (stdout, files, lines), (quiet_stdout, quiet_files, quiet_lines) = with_and_without_progress(
-        ["simulate", "--design", "k1=4.4,b_RL=0.24", "--seeds", "1-30"], tmp_path / "sim",
+        ["simulate", "--design", "k1=4.4,b_RL=0.24", "--seeds", "1-30", "--duration", "3"], tmp_path / "sim",
         ["scores.csv", "summary.csv", "telemetry.csv", "telemetry_summary.csv"])
     assert len(lines) >= 5 and quiet_lines == []
     assert lines[0].startswith("progress: 3/31 rides (10 %), ") and lines[-1].endswith(" left")

@@ -27,6 +27,7 @@ TINY = """
 [study]
 name = "ssp-tiny"
 output_dir = "{out}"
+sensitivity = false
 budget = 8
 optimizers = ["gps"]
 fmu = "{fmu}"

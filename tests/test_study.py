@@ -22,6 +22,7 @@ SMALL = """
 name = "{name}"
 output_dir = "{out}"
 budget = {budget}
+sensitivity = false              # the sweeps have tests of their own
 optimizers = ["gps", "cma"]
 weightings = [[0.5, 0.5]]
 fmu = "{fmu}"

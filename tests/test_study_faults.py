@@ -36,6 +36,7 @@ FAULTS = """
 name = "{name}"
 output_dir = "{out}"
 budget = 150
+sensitivity = false              # the sweeps have tests of their own
 optimizers = ["gps", "cma", "pso"]
 weightings = [[0.5, 0.5]]
 fmu = "{fmu}"
