@@ -246,6 +246,9 @@ def _run_study(study, args) -> int:
     with _executor(study, scheduler, workers) as executor:
         study.execute(executor, progress=_progress(args), run_bars=args.run_bars)
     print(f"finished in {time.perf_counter() - started:.1f} s; results in {study.directory}/", file=sys.stderr)
+    if args.no_report:
+        print(f"reports not written (--no-report): python -m orchestrator report {study.directory}", file=sys.stderr)
+        return 0
     return _report(study.directory, quiet=args.no_progress)
 
 
@@ -395,6 +398,9 @@ def build_parser() -> argparse.ArgumentParser:
                                          "of N workers (needs `pip install -e '.[dask]'`)")
     run.add_argument("--resume", metavar="DIR", help="continue the killed study in DIR")
     add_no_progress(run, "calls")
+    run.add_argument("--no-report", action="store_true",
+                     help="leave the tables and figures to a later `report DIR` (a study on a cluster, or one "
+                          "whose CSVs are all that is wanted)")
     run.add_argument("--run-bars", action="store_true", help="on a terminal, a bar per run below the study's")
     run.set_defaults(handler=command_run)
 

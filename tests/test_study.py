@@ -125,7 +125,7 @@ def test_one_and_two_workers_give_identical_results(small_study, fmu_path, tmp_p
     """Also run from another working directory with a relative output folder."""
     directory, _ = small_study
     result = cli("run", "--config", write_config(tmp_path, fmu_path, name="one", out="results"),
-                 "--workers", "1", cwd=tmp_path)
+                 "--workers", "1", "--no-report", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert comparable(tmp_path / "results" / "one" / "evaluations.csv").equals(
         comparable(directory / "evaluations.csv"))
@@ -134,11 +134,12 @@ def test_one_and_two_workers_give_identical_results(small_study, fmu_path, tmp_p
 @pytest.mark.parametrize("preset", ["paper", "tuned"])
 def test_killed_study_resumes_to_the_same_results(fmu_path, tmp_path, preset):
     config = write_config(tmp_path, fmu_path, name="killed", budget=80, preset=preset)
-    reference = cli("run", "--config", write_config(tmp_path, fmu_path, name="whole", budget=80, preset=preset))
+    reference = cli("run", "--config", write_config(tmp_path, fmu_path, name="whole", budget=80, preset=preset),
+                    "--no-report")
     assert reference.returncode == 0, reference.stderr
 
     evaluations = tmp_path / "results" / "killed" / "evaluations.csv"
-    process = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "--config", str(config)],
+    process = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "--config", str(config), "--no-report"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -150,7 +151,7 @@ def test_killed_study_resumes_to_the_same_results(fmu_path, tmp_path, preset):
     written = sum(1 for _ in open(evaluations)) - 1
     assert 0 < written < 160, "the kill must land mid-study"
 
-    resumed = cli("run", "--resume", tmp_path / "results" / "killed")
+    resumed = cli("run", "--resume", tmp_path / "results" / "killed", "--no-report")
     assert resumed.returncode == 0, resumed.stderr
     assert comparable(evaluations).equals(comparable(tmp_path / "results" / "whole" / "evaluations.csv"))
 
@@ -187,7 +188,7 @@ def test_tuned_study_with_the_realistic_bounds(fmu_path, tmp_path):
     text = (pathlib.Path(__file__).parents[1] / "configs" / "realistic.toml").read_text()
     config.write_text(text + '\n[evaluation]\nseeds = [1, 2]\n\n[optimizers]\nhyperparameters = "tuned"\n')
     result = cli("run", "--config", config, "--budget", "40", "--name", "rt", "--out", tmp_path / "results",
-                 "--no-progress", cwd=tmp_path)
+                 "--no-progress", "--no-report", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     evaluations = pd.read_csv(tmp_path / "results" / "rt" / "evaluations.csv")
     assert len(evaluations) == 7 * 3 * 40
@@ -197,6 +198,7 @@ def test_tuned_study_with_the_realistic_bounds(fmu_path, tmp_path):
     gps = evaluations[evaluations["run_id"] == "gps_w0.5-0.5_t0"].sort_values("call")
     assert gps["k2"].round(9).isin([43.0, 77.0]).any()
     assert not evaluations.duplicated(["run_id", *design.NAMES]).any()   # known points are never called
+    assert not (tmp_path / "results" / "rt" / "reports" / "table1.md").exists()   # --no-report: a later `report`
 
 
 @pytest.mark.parametrize("text, message", [

@@ -54,8 +54,13 @@ def write_config(tmp_path, fmu_path, name):
     return path
 
 
+def without_reports(args) -> list[str]:
+    """A run's arguments: these tests check the CSVs, and test_study.py the reports."""
+    return [*map(str, args), *(["--no-report"] if args[0] == "run" else [])]
+
+
 def cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "orchestrator", *without_reports(args)], capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -63,7 +68,7 @@ def start(*args):
     """The CLI in its own process group, as a terminal would run it: with Ctrl-C's default
     action even when the tests run in the background (a non-interactive shell starts
     background jobs with SIGINT ignored, and children inherit that)."""
-    return subprocess.Popen([sys.executable, "-m", "orchestrator", *map(str, args), "--no-progress"],
+    return subprocess.Popen([sys.executable, "-m", "orchestrator", *without_reports(args), "--no-progress"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, preexec_fn=_default_sigint)
 
