@@ -234,7 +234,8 @@ def run_quick_study(tmp_path, fmu_path, name, swept: bool):
     path = tmp_path / f"{name}.toml"
     path.write_text(QUICK_STUDY.format(name=name, out=tmp_path / "results", fmu=fmu_path,
                                        sensitivity="true" if swept else "false"))
-    result = cli("run", "--config", path, "--workers", "2", "--no-progress")
+    reports = [] if swept else ["--no-report"]       # the study without sweeps is compared by its CSVs
+    result = cli("run", "--config", path, "--workers", "2", "--no-progress", *reports)
     assert result.returncode == 0, result.stderr
     return tmp_path / "results" / name
 

@@ -151,10 +151,10 @@ def test_simulate_shows_each_runs_speed_only_when_speeds_are_set(several, single
 
 # ---- a study with speeds ---------------------------------------------------------------------
 
-def make_study(tmp_path, fmu_path, name, speeds):
+def make_study(tmp_path, fmu_path, name, speeds, reports=True):
     path = tmp_path / f"{name}.toml"
     path.write_text(STUDY.format(name=name, out=tmp_path / "results", fmu=fmu_path, speeds=list(speeds)))
-    result = cli("run", "--config", path, "--workers", "1", "--no-progress")
+    result = cli("run", "--config", path, "--workers", "1", "--no-progress", *([] if reports else ["--no-report"]))
     assert result.returncode == 0, result.stderr
     return tmp_path / "results" / name
 
@@ -166,7 +166,7 @@ def speeds_study(fmu_path, tmp_path_factory):
 
 @pytest.mark.slow
 def test_a_study_without_speeds_keeps_the_papers_header(fmu_path, tmp_path):
-    directory = make_study(tmp_path, fmu_path, "plain", ())
+    directory = make_study(tmp_path, fmu_path, "plain", (), reports=False)
     header = (directory / "evaluations.csv").read_text().splitlines()[0]
     assert tuple(header.split(",")) == results.EVALUATION_COLUMNS
 

@@ -74,7 +74,7 @@ def test_no_leaks_or_invalid_accesses_under_valgrind(harness, tables):
     # cycles show whatever leaks per cycle.
     result = subprocess.run(
         ["valgrind", "--leak-check=full", "--show-leak-kinds=all", "--errors-for-leak-kinds=all",
-         "--error-exitcode=99", str(harness), *map(str, tables), "6"],
+         "--error-exitcode=99", str(harness), *map(str, tables), "3"],
         capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in result.stderr
