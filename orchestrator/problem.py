@@ -16,6 +16,7 @@ Nothing here simulates; this module loads without fmpy.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import math
 from dataclasses import asdict, dataclass
@@ -188,7 +189,7 @@ class EvaluationSettings:
             if t.terrain.duration < self.duration:
                 raise ValueError(f"terrain '{t.name}' covers {t.terrain.duration} s but rides last {self.duration} s")
 
-    @property
+    @functools.cached_property      # built once: the evaluator asks for it at every point
     def conditions(self) -> tuple[RideCondition, ...]:
         """What every terrain seed is ridden on: the terrain at each of `speeds` (each with its
         own columns), each terrain of a mix (weighted), or the terrain alone at its speed."""

@@ -407,8 +407,7 @@ class Study:
 
     def _score(self, points: list[np.ndarray], executor: Executor) -> list[PointResult]:
         """Points scored on the study's executor, all submitted at once; a lost one is a failure."""
-        futures = [executor.submit(tasks.evaluate_in_worker, x) for x in points]
-        scored = [tasks.result_or(f, lambda lost, x=x: failed_point(x, str(lost))) for x, f in zip(points, futures)]
+        scored = tasks.evaluate_points(executor, points)
         for point in scored:
             point.rides = []           # as the cache keeps them: the table needs none
         return scored
