@@ -32,8 +32,8 @@ DEFAULT_OUTPUT_FMI3 = ROOT / "build" / "QuarterBike-fmi3.fmu"
 MODEL_IDENTIFIER = "QuarterBike"
 # One run without FMI (what bench/c_loop.c links), then the FMI-free instance core that
 # every FMI version shares, then one thin layer per version.
-SIMULATION_SOURCES = ["simulation.c", "model.c", "dopri5.c", "ride_events.c", "terrain_table.c",
-                      "variables.c"]
+SIMULATION_SOURCES = ["simulation.c", "model.c", "dopri5.c", "dense_ride.c", "ride_events.c", "quartic.c",
+                      "terrain_table.c", "variables.c"]
 CORE_SOURCES = ["fmu_instance.c", "model_exchange.c", *SIMULATION_SOURCES, "resource_uri.c",
                 "fmu_state.c"]
 LAYER_SOURCES = {2: "fmi2_functions.c", 3: "fmi3_functions.c"}

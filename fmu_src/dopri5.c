@@ -18,9 +18,15 @@ static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -
 static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920, E5 = -17253.0 / 339200,
                     E6 = 22.0 / 525, E7 = -1.0 / 40;
 
+/* Hairer's continuous extension of order 4 (Hairer, Norsett & Wanner, II.6). */
+static const double D1 = -12715105075.0 / 11282082432.0, D3 = 87487479700.0 / 32700410799.0,
+                    D4 = -10690763975.0 / 1880347072.0, D5 = 701980252875.0 / 199316789632.0,
+                    D6 = -1453857185.0 / 822651844.0, D7 = 69997945.0 / 29380423.0;
+
 /* Step-size control (Hairer's dopri5 constants). */
-static const double SAFETY = 0.9, FACTOR_MIN = 0.2, FACTOR_MAX = 10.0;
-static const double PI_BETA = 0.04, PI_ALPHA = 0.2 - 0.04 * 0.75;
+const Dopri5Control DOPRI5_HAIRER_CONTROL = {
+    .safety = 0.9, .factor_min = 0.2, .factor_max = 10.0,
+    .alpha = 0.2 - 0.04 * 0.75, .beta = 0.04, .reject_exponent = 0.2};
 
 void dopri5_init(Dopri5 *s, int n, int n_controlled, double t0, const double *y0)
 {
@@ -70,14 +76,19 @@ static double initial_step(const Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs r
     return isfinite(h) && h > 0.0 ? fmin(h, span) : fmin(1e-6, span);
 }
 
+/* The stages of a trial step that the continuous extension needs (k1 is f0, k7 f_new). */
+typedef struct {
+    double k3[DOPRI5_MAX_DIM], k4[DOPRI5_MAX_DIM], k5[DOPRI5_MAX_DIM], k6[DOPRI5_MAX_DIM];
+} Stages;
+
 /* One trial step of size h from (t, y); returns the scaled error (inf if non-finite). */
 static double trial_step(const Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, void *ctx,
-                         double h, double *y_new, double *f_new)
+                         double h, double *y_new, double *f_new, Stages *stages)
 {
     const int n = s->n;
     const double *y = s->y, *k1 = s->f0;
-    double k2[DOPRI5_MAX_DIM], k3[DOPRI5_MAX_DIM], k4[DOPRI5_MAX_DIM], k5[DOPRI5_MAX_DIM],
-           k6[DOPRI5_MAX_DIM], stage[DOPRI5_MAX_DIM], error[DOPRI5_MAX_DIM];
+    double k2[DOPRI5_MAX_DIM], stage[DOPRI5_MAX_DIM], error[DOPRI5_MAX_DIM];
+    double *k3 = stages->k3, *k4 = stages->k4, *k5 = stages->k5, *k6 = stages->k6;
     const double t = s->t;
 
     for (int i = 0; i < n; i++) stage[i] = y[i] + h * A21 * k1[i];
@@ -99,13 +110,56 @@ static double trial_step(const Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs
         if (!isfinite(y_new[i]) || !isfinite(f_new[i])) return INFINITY;
         error[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * f_new[i]);
     }
-    const double err = scaled_rms(s, c, error, y, y_new);
+    const double err = c->error_norm ? c->error_norm(c->hook_context, t, h, error, y, y_new)
+                                     : scaled_rms(s, c, error, y, y_new);
     return isfinite(err) ? err : INFINITY;
+}
+
+/* The accepted step from (s->t, s->y) with its continuous extension, for the dense hook. */
+static void dense_step(const Dopri5 *s, double h, const double *y_new, const double *f_new,
+                       const Stages *k, Dopri5Step *step)
+{
+    step->n = s->n;
+    step->t = s->t;
+    step->h = h;
+    step->y_start = s->y;
+    step->y_end = y_new;
+    step->f_start = s->f0;
+    step->f_end = f_new;
+    for (int i = 0; i < s->n; i++) {
+        const double rise = y_new[i] - s->y[i], spline = h * s->f0[i] - rise;
+        step->r[0][i] = s->y[i];
+        step->r[1][i] = rise;
+        step->r[2][i] = spline;
+        step->r[3][i] = rise - h * f_new[i] - spline;
+        step->r[4][i] = h * (D1 * s->f0[i] + D3 * k->k3[i] + D4 * k->k4[i] + D5 * k->k5[i]
+                             + D6 * k->k6[i] + D7 * f_new[i]);
+    }
+}
+
+double dopri5_step_value(const Dopri5Step *step, int i, double theta)
+{
+    const double rest = 1.0 - theta;
+    return step->r[0][i] + theta * (step->r[1][i] + rest * (step->r[2][i]
+         + theta * (step->r[3][i] + rest * step->r[4][i])));
+}
+
+void dopri5_step_polynomial(const Dopri5Step *step, int i, double c[5])
+{
+    const double r0 = step->r[0][i], r1 = step->r[1][i], r2 = step->r[2][i], r3 = step->r[3][i],
+                 r4 = step->r[4][i];
+    /* r0 + r1 t + r2 (t - t^2) + r3 (t^2 - t^3) + r4 (t^2 - 2 t^3 + t^4) */
+    c[0] = r0;
+    c[1] = r1 + r2;
+    c[2] = r3 + r4 - r2;
+    c[3] = -r3 - 2.0 * r4;
+    c[4] = r4;
 }
 
 Dopri5Status dopri5_advance(Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, void *ctx,
                             double t_end)
 {
+    const Dopri5Control *control = c->control ? c->control : &DOPRI5_HAIRER_CONTROL;
     if (!s->f0_valid) {
         rhs(ctx, s->t, s->y, s->f0);
         s->f0_valid = 1;
@@ -129,13 +183,20 @@ Dopri5Status dopri5_advance(Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, v
         const double h = reaches_end ? t_end - s->t : s->h;
 
         double y_new[DOPRI5_MAX_DIM], f_new[DOPRI5_MAX_DIM];
-        const double err = trial_step(s, c, rhs, ctx, h, y_new, f_new);
+        Stages stages;
+        const double err = trial_step(s, c, rhs, ctx, h, y_new, f_new, &stages);
 
         if (err <= 1.0) {
             /* PI controller: grow gently, and not at all right after a rejection. */
-            double factor = SAFETY * pow(fmax(err, 1e-10), -PI_ALPHA) * pow(s->previous_error, PI_BETA);
-            factor = fmin(FACTOR_MAX, fmax(FACTOR_MIN, factor));
+            double factor = control->safety * pow(fmax(err, 1e-10), -control->alpha)
+                          * pow(s->previous_error, control->beta);
+            factor = fmin(control->factor_max, fmax(control->factor_min, factor));
             if (last_rejected) factor = fmin(factor, 1.0);
+            if (c->on_step) {
+                Dopri5Step step;
+                dense_step(s, h, y_new, f_new, &stages, &step);
+                c->on_step(c->hook_context, &step);
+            }
             s->t = reaches_end ? t_end : s->t + h;
             for (int i = 0; i < s->n; i++) {
                 s->y[i] = y_new[i];
@@ -149,7 +210,9 @@ Dopri5Status dopri5_advance(Dopri5 *s, const Dopri5Settings *c, Dopri5Rhs rhs, v
             if (c->on_accepted) c->on_accepted(c->hook_context, s->t, s->y);
         } else {
             /* Shrink by the error estimate; a non-finite trial shrinks by the largest factor. */
-            const double factor = isfinite(err) ? fmax(FACTOR_MIN, SAFETY * pow(err, -0.2)) : FACTOR_MIN;
+            const double factor = isfinite(err)
+                ? fmax(control->factor_min, control->safety * pow(err, -control->reject_exponent))
+                : control->factor_min;
             s->h = h * factor;
             s->n_rejected++;
             last_rejected = 1;

@@ -13,7 +13,7 @@
  * checksum of all bytes before it. */
 
 static const uint8_t STATE_MAGIC[8] = {'Q', 'B', 'F', 'M', 'U', 'S', 'T', 0};
-enum { FORMAT_VERSION = 3, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
+enum { FORMAT_VERSION = 4, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
 _Static_assert(sizeof QUARTERBIKE_GUID <= GUID_FIELD, "the GUID must fit its field");
 
 /* One codec walks the fields for both directions, so writer and reader cannot disagree
@@ -183,6 +183,8 @@ static void codec_fields(Codec *c, SavedState *saved)
     codec_double(c, &s->sim.input_time);
     codec_solver(c, &s->sim.solver);
     codec_events(c, &s->sim.events);
+    codec_double(c, &s->sim.int_gap);
+    codec_double(c, &s->sim.int_a1_sq);
     codec_model_exchange(c, s);
 }
 
@@ -292,14 +294,15 @@ static int check_doubles_finite(const char *name, const double *values, int coun
     return 0;
 }
 
-static int check_solver(const Dopri5 *d, int started, char *problem, size_t size)
+static int check_solver(const Dopri5 *d, int solver_version, int started, char *problem, size_t size)
 {
-    const int full = d->n == SIMULATION_STATES && d->n_controlled == MECHANICAL_STATES;
+    const int states = simulation_states(solver_version);
+    const int full = d->n == states && d->n_controlled == MECHANICAL_STATES;
     /* Before the first start the solver is still all zero. */
     const int blank = !started && d->n == 0 && d->n_controlled == 0;
     if (!full && !blank)
-        return fail(problem, size, "integrator dimensions %d/%d, expected %d/%d", d->n,
-                    d->n_controlled, SIMULATION_STATES, MECHANICAL_STATES);
+        return fail(problem, size, "integrator dimensions %d/%d, expected %d/%d for solver version %d", d->n,
+                    d->n_controlled, states, MECHANICAL_STATES, solver_version);
     if (!isfinite(d->t)) return fail(problem, size, "integrator time is not finite");
     if (check_doubles_finite("state", d->y, SIMULATION_STATES, problem, size)) return 1;
     if (check_doubles_finite("derivative", d->f0, SIMULATION_STATES, problem, size)) return 1;
@@ -362,7 +365,11 @@ static int check_simulation(const SavedState *saved, char *problem, size_t size)
     if (table->in_use && !(table->rows >= 2 && sim->table_cursor < table->rows))
         return fail(problem, size, "table cursor %zu is not below the table's %llu rows",
                     sim->table_cursor, (unsigned long long)table->rows);
-    return check_solver(&sim->solver, saved->snapshot.started, problem, size)
+    /* Version 2's integrals only grow; version 1 keeps its integrals in the solver (and these 0). */
+    if (!(isfinite(sim->int_gap) && sim->int_gap >= 0.0 && isfinite(sim->int_a1_sq) && sim->int_a1_sq >= 0.0))
+        return fail(problem, size, "objective integrals %g/%g are not finite and >= 0", sim->int_gap,
+                    sim->int_a1_sq);
+    return check_solver(&sim->solver, sim->p.solver_version, saved->snapshot.started, problem, size)
         || check_events(&sim->events, &saved->snapshot, problem, size);
 }
 

@@ -1,16 +1,20 @@
 /*
- * Ride events of one run, counted on the integrator's accepted steps: time on the rim
- * (x2 <= 0), past full compression (x1 <= -1) and airborne (x2 > 1), entries into the
- * rim, bottom-out (x1 <= -1) and top-out (x1 >= 0) zones, and the smallest x1 and x2.
+ * Ride events of one run: time on the rim (x2 <= 0), past full compression (x1 <= -1) and
+ * airborne (x2 > 1), entries into the rim, bottom-out (x1 <= -1) and top-out (x1 >= 0)
+ * zones, and the smallest x1 and x2. The first point counts as an entry into each zone it
+ * starts inside. Plain data: a copy is a snapshot.
  *
- * Between two accepted points x1 and x2 are taken as linear in time: a step wholly inside
- * a zone adds its whole length, a step across a zone edge the interpolated part of it.
- * An entry is an accepted point inside a zone after one outside it (the first point
- * counts when it starts inside). An excursion that begins and ends within one step is
- * not seen. Plain data: a copy is a snapshot.
+ * Solver version 1 counts on the integrator's accepted points: between two of them x1 and
+ * x2 are taken as linear in time, and an entry is an accepted point inside a zone after
+ * one outside it, so an excursion that begins and ends within one step is not seen.
+ * Solver version 2 follows the dense output inside each step: every crossing of a zone's
+ * edge is located, an entry is a crossing into the zone, the times are the lengths between
+ * crossings and the minima are over the whole trajectory.
  */
 #ifndef QUARTERBIKE_RIDE_EVENTS_H
 #define QUARTERBIKE_RIDE_EVENTS_H
+
+#include "quartic.h"
 
 typedef struct {
     double rim_time, bottom_time, airborne_time;   /* s */
@@ -22,8 +26,25 @@ typedef struct {
 /* Start a run at (t, x1, x2): no time yet, an entry for each zone the point is inside. */
 void ride_events_start(RideEvents *ev, double t, double x1, double x2);
 
-/* Account for the step from the last accepted point to (t, x1, x2), t >= ev->t. */
+/* Version 1: account for the step from the last accepted point to (t, x1, x2), t >= ev->t. */
 void ride_events_step(RideEvents *ev, double t, double x1, double x2);
+
+/* Version 2: one accepted step of length h from ev->t, whose dense output gives x1 as one
+ * quartic in theta = (time - ev->t) / h on [0, 1] and x2 as a quartic on each piece of the
+ * ground (linear between table rows). Give the suspension's quartic and x1 at theta = 1,
+ * then each tire piece in order with x2 at its end (ev->x2 holds x2 at its start), then
+ * end the step at its time. A tire piece returns the integral of the gap max(0, x2 - 1)
+ * over it, in s. */
+void ride_events_suspension_step(RideEvents *ev, double h, const Quartic *x1, double x1_end);
+double ride_events_tire_piece(RideEvents *ev, double h, const Quartic *x2, double theta_a,
+                              double theta_b, double x2_b);
+void ride_events_end_step(RideEvents *ev, double t);
+
+/* Most tire steps need no piece: whether a step whose x2 stays within [low, high] and ends
+ * at x2_end crosses no tire edge and sets no new minimum; if so, account for it at once
+ * (it returns whether the step was airborne, whose gap the caller integrates). */
+int ride_events_tire_clear(const RideEvents *ev, double low, double high, double x2_end);
+int ride_events_tire_clear_step(RideEvents *ev, double h, double x2_end);
 
 /* Model Exchange counts the same zones at state events instead of accepted steps: the
  * host's integrator carries the times as states, and ev->x1, ev->x2 hold the point of

@@ -1,5 +1,6 @@
 #include <math.h>
 
+#include "dense_ride.h"
 #include "simulation.h"
 
 double simulation_ground(Simulation *sim, double t, double *slope)
@@ -44,6 +45,11 @@ static const char *check_start_finite(Simulation *sim, double t0, const double *
     return NULL;
 }
 
+int simulation_states(int solver_version)
+{
+    return solver_version == 1 ? SIMULATION_STATES : MECHANICAL_STATES;
+}
+
 const char *simulation_start(Simulation *sim, double t0)
 {
     double slope, y[SIMULATION_STATES] = {0};
@@ -52,11 +58,12 @@ const char *simulation_start(Simulation *sim, double t0)
     const char *problem = model_initial_state(&sim->p, yg, slope, y);
     if (!problem) problem = check_start_finite(sim, t0, y);
     if (problem) return problem;
-    /* Only the mechanical states take part in error control; the integrals follow them. */
-    dopri5_init(&sim->solver, SIMULATION_STATES, MECHANICAL_STATES, t0, y);
+    /* Only the mechanical states take part in error control; version 1's integrals follow them. */
+    dopri5_init(&sim->solver, simulation_states(sim->p.solver_version), MECHANICAL_STATES, t0, y);
     double x1, x2;
     model_displacements(&sim->p, y, yg, &x1, &x2);
     ride_events_start(&sim->events, t0, x1, x2);
+    sim->int_gap = sim->int_a1_sq = 0.0;
     return NULL;
 }
 
@@ -73,9 +80,25 @@ static void record_accepted_step(void *context, double t, const double *y)
 
 Dopri5Status simulation_advance(Simulation *sim, double t_end)
 {
-    const Dopri5Settings settings = {sim->rtol, sim->p.abs_tol, sim->p.max_steps,
-                                     record_accepted_step, sim};
-    return dopri5_advance(&sim->solver, &settings, rhs, sim, t_end);
+    if (sim->p.solver_version == 1) {
+        const Dopri5Settings settings = {sim->rtol, sim->p.abs_tol, sim->p.max_steps,
+                                         record_accepted_step, sim, NULL, NULL, NULL};
+        return dopri5_advance(&sim->solver, &settings, rhs, sim, t_end);
+    }
+    Dopri5Settings settings;
+    dense_ride_settings(sim, &settings);
+    const Dopri5Status status = dopri5_advance(&sim->solver, &settings, rhs, sim, t_end);
+    /* A step that landed on t_end ends exactly there. */
+    ride_events_end_step(&sim->events, sim->solver.t);
+    return status;
+}
+
+double simulation_ground_piece(Simulation *sim, double t, double *slope, double *piece_end)
+{
+    if (sim->table) return terrain_table_piece(sim->table, t, &sim->table_cursor, slope, piece_end);
+    *slope = sim->y_ground_slope;
+    *piece_end = INFINITY;
+    return sim->y_ground + sim->y_ground_slope * (t - sim->input_time);
 }
 
 void simulation_set_ground_input(Simulation *sim, double y_ground)
@@ -103,8 +126,9 @@ void simulation_outputs(Simulation *sim, Outputs *out)
     out->v1 = y[STATE_V1];
     out->y2 = y[STATE_Y2];
     out->v2 = y[STATE_V2];
-    out->int_gap = y[STATE_INT_GAP];
-    out->int_a1_sq = y[STATE_INT_A1_SQ];
+    const int integrated = sim->p.solver_version == 1;
+    out->int_gap = integrated ? y[STATE_INT_GAP] : sim->int_gap;
+    out->int_a1_sq = integrated ? y[STATE_INT_A1_SQ] : sim->int_a1_sq;
     out->n_steps = sim->solver.n_accepted;
     out->n_rejected = sim->solver.n_rejected;
     const RideEvents *ev = &sim->events;

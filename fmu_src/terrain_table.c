@@ -415,8 +415,9 @@ void terrain_table_free(TerrainTable *table, Release release)
 static size_t find_segment(const TerrainTable *t, double time, size_t guess)
 {
     size_t i = guess < t->n - 1 ? guess : t->n - 2;
-    /* Integrators move a little forward or back: look next door before bisecting. */
-    for (int probe = 0; probe < 4; probe++) {
+    /* Integrators move a little forward or back, by a step or a few rows of the table: look
+     * next door before bisecting. */
+    for (int probe = 0; probe < 16; probe++) {
         if (time < t->time[i]) {
             if (i == 0) break;
             i--;
@@ -446,4 +447,41 @@ double terrain_table_height(const TerrainTable *t, double time, size_t *cursor, 
     const double s = (t->height[i + 1] - t->height[i]) / (t->time[i + 1] - t->time[i]);
     if (slope) *slope = s;
     return t->height[i] + s * (time - t->time[i]);
+}
+
+double terrain_table_piece(const TerrainTable *t, double time, size_t *cursor, double *slope,
+                           double *piece_end)
+{
+    const size_t last = t->n - 1;
+    if (time < t->time[0] || time >= t->time[last]) {
+        *slope = 0.0;
+        *piece_end = time < t->time[0] ? t->time[0] : INFINITY;
+        return time < t->time[0] ? t->height[0] : t->height[last];
+    }
+    const size_t i = find_segment(t, time, *cursor);
+    *cursor = i;
+    *piece_end = t->time[i + 1];
+    *slope = (t->height[i + 1] - t->height[i]) / (t->time[i + 1] - t->time[i]);
+    return t->height[i] + *slope * (time - t->time[i]);
+}
+
+void terrain_table_span(const TerrainTable *t, double t0, double t1, size_t *cursor, TerrainSpan *span)
+{
+    span->start = terrain_table_height(t, t0, cursor, NULL);
+    const size_t first = t0 < t->time[0] ? 0 : t0 >= t->time[t->n - 1] ? t->n : *cursor + 1;
+    span->end = terrain_table_height(t, t1, cursor, NULL);
+    span->below = span->above = 0.0;
+    const double rise = (span->end - span->start) / (t1 - t0);
+    double time = t0, height = span->start;
+    span->integral = 0.0;
+    /* the rows strictly after t0 and before t1, then t1 */
+    for (size_t row = first; row < t->n && t->time[row] < t1; row++) {
+        const double departure = t->height[row] - (span->start + rise * (t->time[row] - t0));
+        if (departure < span->below) span->below = departure;
+        if (departure > span->above) span->above = departure;
+        span->integral += 0.5 * (height + t->height[row]) * (t->time[row] - time);
+        time = t->time[row];
+        height = t->height[row];
+    }
+    span->integral += 0.5 * (height + span->end) * (t1 - time);
 }

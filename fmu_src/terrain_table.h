@@ -54,4 +54,19 @@ void terrain_table_free(TerrainTable *table, Release release);
  * segment so that a forward-moving time costs O(1). */
 double terrain_table_height(const TerrainTable *table, double t, size_t *cursor, double *slope);
 
+/* Height at time t, the slope there and where that linear piece ends (the next row's time;
+ * +infinity after the last row, where the last height is held). */
+double terrain_table_piece(const TerrainTable *table, double t, size_t *cursor, double *slope,
+                           double *piece_end);
+
+/* The table over [t0, t1], against its chord, the line from its height at t0 to its height
+ * at t1: the heights at both ends, the least and greatest departure from the chord (<= 0
+ * and >= 0) and the integral (linear between rows, the end heights held outside). */
+typedef struct {
+    double start, end, below, above, integral;
+} TerrainSpan;
+
+void terrain_table_span(const TerrainTable *table, double t0, double t1, size_t *cursor,
+                        TerrainSpan *span);
+
 #endif

@@ -120,12 +120,27 @@ class ModelConstants:
     damping_steepness: float = 100.0
 
 
+SOLVER_VERSIONS = (1, 2)
+# Each solver version's relative tolerance, chosen by its convergence study (docs/tolerance.md).
+DEFAULT_RTOL = {1: 1e-5, 2: 3e-5}
+
+
 @dataclass(frozen=True)
 class SolverSettings:
-    rtol: float = 1e-5           # chosen by the convergence study, docs/tolerance.md
+    """How a ride is integrated. version is the FMU's solver_version: 2 locates the ride
+    events inside each step and integrates the objectives from its dense output, 1 is the
+    ride of the studies saved before versions existed (README, "Solver versions")."""
+    version: int = 2
+    rtol: float | None = None    # None: DEFAULT_RTOL of the version
     abs_tol: float = 1e-6
     max_steps: int = 1_000_000   # per ride: bounds a pathological point's cost
     run_time_limit: float = 30.0  # s of wall time per ride before the worker is stopped
+
+    def __post_init__(self):
+        if self.version not in SOLVER_VERSIONS:
+            raise ValueError(f"solver version {self.version!r} is not one of {', '.join(map(str, SOLVER_VERSIONS))}")
+        if self.rtol is None:
+            object.__setattr__(self, "rtol", DEFAULT_RTOL[self.version])
 
 
 @dataclass(frozen=True)
@@ -161,6 +176,7 @@ class EvaluationSettings:
     terrains: tuple[MixedTerrain, ...] = ()   # a mix; then `terrain` is its first (traces ride it)
 
     def __post_init__(self):
+        self._tables_follow_the_solver()
         if self.start_mode not in START_MODES:
             raise ValueError(f"start_mode '{self.start_mode}' is not one of {', '.join(START_MODES)}")
         if not self.seeds:
@@ -172,6 +188,14 @@ class EvaluationSettings:
         for speed in self.speeds:
             self.terrain_at(speed)      # a terrain spec refuses a speed it cannot give (a profile too short)
         self._check_mix()
+
+    def _tables_follow_the_solver(self) -> None:
+        """Every terrain's tables are of the solver version's format (terrain.TerrainSpec.table_version)."""
+        def of_version(spec: terrain.TerrainSpec) -> terrain.TerrainSpec:
+            return dataclasses.replace(spec, table_version=self.solver.version)
+        object.__setattr__(self, "terrain", of_version(self.terrain))
+        object.__setattr__(self, "terrains", tuple(dataclasses.replace(t, terrain=of_version(t.terrain))
+                                                   for t in self.terrains))
 
     def _check_mix(self) -> None:
         if not self.terrains:
@@ -273,7 +297,8 @@ class TuningProblem:
     def describe(self) -> str:
         """One line: the terrain seeds, terrain, speeds, solver and the limits in force."""
         s = self.settings
-        parts = [f"terrain seeds {format_seed_list(s.seeds)}", describe_terrain(s), f"{s.duration:g} s rides", f"rtol {s.solver.rtol:g}",
+        parts = [f"terrain seeds {format_seed_list(s.seeds)}", describe_terrain(s), f"{s.duration:g} s rides",
+                 f"solver {s.solver.version}, rtol {s.solver.rtol:g}",
                  f"limits: {limits.describe(s.constraint_limits) or 'damping ratios only'}"]
         return ", ".join(parts)
 

@@ -26,8 +26,9 @@ def test_model_constants_are_the_fmus_start_values(fmu_path):
 def test_solver_defaults_are_the_fmus(fmu_path):
     starts = start_values(fmu_path)
     assert float(starts["abs_tol"]) == SolverSettings.abs_tol
+    assert int(starts["solver_version"]) == SolverSettings().version
     experiment = read_model_description(str(fmu_path)).defaultExperiment
-    assert float(experiment.tolerance) == SolverSettings.rtol
+    assert float(experiment.tolerance) == SolverSettings().rtol      # the default version's
 
 
 @pytest.fixture(scope="module")

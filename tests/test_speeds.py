@@ -124,8 +124,9 @@ def test_the_terrains_own_speed_scores_as_the_single_speed_evaluation(several, s
 
 
 def test_a_failed_run_names_its_seed_and_speed(fmu_path, terrain_dir):
-    """2500 integrator steps suffice at 3 m/s on seeds 1 and 2, not at 5 m/s on seed 1."""
-    solver = SolverSettings(max_steps=2500)
+    """2500 integrator steps of solver version 1 suffice at 3 m/s on seeds 1 and 2, not at
+    5 m/s on seed 1."""
+    solver = SolverSettings(version=1, max_steps=2500)
     evaluator = Evaluator(EvaluationSettings(seeds=(1, 2), speeds=SPEEDS, solver=solver), terrain_dir, fmu_path)
     alone = Evaluator(EvaluationSettings(seeds=(1, 2), solver=solver), terrain_dir, fmu_path)
     try:

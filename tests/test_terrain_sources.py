@@ -60,18 +60,32 @@ PAPER_HEIGHT_SHA256 = {
 }
 
 
+VERSION_1 = terrain.TerrainSpec(table_version=1)      # the tables of solver version 1's studies
+
+
 @pytest.mark.parametrize("seed", sorted(PAPER_HEIGHT_SHA256))
-def test_paper_is_the_default_and_its_tables_are_unchanged(seed):
+def test_paper_is_the_default_and_its_version_1_tables_are_unchanged(seed):
     assert terrain.TerrainSpec().source == "paper"
-    time, height = terrain.table(seed)
+    time, height = terrain.table(seed, VERSION_1)
     assert sha256(time) == PAPER_TIME_SHA256
     assert sha256(height) == PAPER_HEIGHT_SHA256[seed]
+
+
+def test_version_2_tables_have_decimal_times_and_the_same_heights():
+    time_1, height_1 = terrain.table(3, VERSION_1)
+    time_2, height_2 = terrain.table(3)
+    assert sha256(height_2) == sha256(height_1)
+    assert np.count_nonzero(time_1 != time_2) > 1000          # 0.009000000000000001 and the like
+    assert (np.abs(time_1 - time_2) <= np.spacing(time_2)).all()           # at most one ulp apart
+    assert all(len(repr(t).split(".")[1]) <= 3 for t in time_2.tolist())    # 0.003, ...
+    assert [repr(t) for t in time_2[[0, 9, 2500, -1]].tolist()] == ["0.0", "0.009", "2.5", "10.0"]
 
 
 def test_paper_at_another_speed_and_its_folder_are_unchanged():
     height = terrain.table(5, terrain.TerrainSpec(speed=3.0, duration=2.0))[1]
     assert sha256(height) == "98a917dcfdbea07c83a95c0cba4a2171fc4eed038d08b0e33fbe340089709b1e"
-    assert terrain.spec_key(terrain.TerrainSpec()) == "terrain-1e908bb20317"   # old caches stay valid
+    assert terrain.spec_key(VERSION_1) == "terrain-1e908bb20317"   # version 1's caches stay valid
+    assert terrain.spec_key(terrain.TerrainSpec()) != terrain.spec_key(VERSION_1)
 
 
 def test_the_default_config_rides_the_paper_terrain():

@@ -254,11 +254,12 @@ def terrain_csv(seed: int, settings: EvaluationSettings) -> bytes:
 
 def parameter_values(x, problem: TuningProblem) -> dict[str, float | int | str]:
     """The FMU parameters of design x on the problem, as the study's evaluator sets them: the
-    design in SI units, the model constants, abs_tol, start_mode, max_steps, terrain_file."""
+    design in SI units, the model constants, abs_tol, start_mode, max_steps, solver_version,
+    terrain_file."""
     s = problem.settings
     return {**design.to_fmu_parameters(x), **asdict(s.model), "abs_tol": s.solver.abs_tol,
             "start_mode": START_MODES[s.start_mode], "max_steps": s.solver.max_steps,
-            "terrain_file": terrain_file_name(problem.trace_seed)}
+            "solver_version": s.solver.version, "terrain_file": terrain_file_name(problem.trace_seed)}
 
 
 def _value_text(value) -> str:

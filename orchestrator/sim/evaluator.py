@@ -38,6 +38,17 @@ def ensure_tables(settings: EvaluationSettings, directory: str | Path) -> dict[T
     return tables
 
 
+def solver_version_parameter(fmu: QuarterBikeFmu, version: int) -> dict[str, int]:
+    """The FMU parameter that selects the solver version. An FMU built before versions existed
+    has none and rides version 1."""
+    if "solver_version" in fmu.variables:
+        return {"solver_version": version}
+    if version == 1:
+        return {}
+    raise RuntimeError(f"the FMU {fmu.path} has no solver_version parameter: it predates solver version 2; "
+                       f"rebuild it with `python build_fmu.py`, or ride version 1 with [evaluation] solver = 1")
+
+
 class Evaluator:
     """Scores design points with one long-lived FMU instance per terrain table (seed, terrain)."""
 
@@ -49,7 +60,8 @@ class Evaluator:
         self._instances: dict[TableKey, FmuInstance] = {}
         s = settings
         self._constants = {**asdict(s.model), "abs_tol": s.solver.abs_tol}
-        self._integers = {"start_mode": START_MODES[s.start_mode], "max_steps": s.solver.max_steps}
+        self._integers = {"start_mode": START_MODES[s.start_mode], "max_steps": s.solver.max_steps,
+                          **solver_version_parameter(self.fmu, s.solver.version)}
         self._check_tables()
 
     def _check_tables(self) -> None:

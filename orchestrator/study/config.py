@@ -17,8 +17,8 @@ from typing import Any, Callable
 
 from .. import design, limits, terrain
 from ..optimizers import PRESETS, check_hyperparameters, default_hyperparameters, preset_hyperparameters
-from ..problem import (PAPER_WEIGHTINGS, START_MODES, EvaluationSettings, MixedTerrain, ModelConstants,
-                       SolverSettings, TuningProblem, parse_seed_list)
+from ..problem import (DEFAULT_RTOL, PAPER_WEIGHTINGS, SOLVER_VERSIONS, START_MODES, EvaluationSettings,
+                       MixedTerrain, ModelConstants, SolverSettings, TuningProblem, parse_seed_list)
 from . import results
 from .planning import PAPER_ORDER, PRESET_KEY, RunSpec, runs_of, search_of, search_space  # noqa: F401 (re-exported)
 
@@ -317,7 +317,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
         "seeds": (list(range(1, 21)), seeds),
         "duration": (10.0, positive),
         "start_mode": ("equilibrium", choice(tuple(START_MODES))),
-        "rtol": (_solver.rtol, fraction),
+        "solver": (_solver.version, choice(SOLVER_VERSIONS)),
+        "rtol": (None, fraction),          # None: the solver version's (DERIVED_DEFAULTS)
         "abs_tol": (_solver.abs_tol, positive),
         "max_steps": (_solver.max_steps, count(1)),
         "run_time_limit": (_solver.run_time_limit, positive),
@@ -333,6 +334,15 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
     "plausibility": _limits_schema(limits.PLAUSIBLE),
 }
 ZETA_KEYS = ("zeta_min", "zeta_max", "penalty_weight")
+
+# Keys whose default depends on another key of their section: section -> key -> default of it.
+DERIVED_DEFAULTS: dict[str, dict[str, Callable[[dict], Any]]] = {
+    "evaluation": {"rtol": lambda evaluation: DEFAULT_RTOL[evaluation["solver"]]},
+}
+# What a study saved before a key existed had in effect (its config.toml lacks the key).
+SAVED_BEFORE: dict[str, dict[str, Any]] = {
+    "evaluation": {"solver": 1},        # every study before solver versions rode version 1
+}
 
 
 def _numbers(key, value):
@@ -414,8 +424,11 @@ def resolve(given: dict) -> dict:
         if extra:
             raise ConfigError(f"unknown key '{section}.{sorted(extra)[0]}'; the keys of [{section}] "
                               f"are {', '.join(keys)}")
-        resolved[section] = {key: check(f"{section}.{key}", values.get(key, default))
-                             for key, (default, check) in keys.items()}
+        resolved[section] = {}
+        for key, (default, check) in keys.items():
+            if key not in values and key in DERIVED_DEFAULTS.get(section, {}):
+                default = DERIVED_DEFAULTS[section][key](resolved[section])
+            resolved[section][key] = check(f"{section}.{key}", values.get(key, default))
     resolved["terrain"] = _terrain_of_mix(resolved, given.get("terrain", {}))
     resolved["optimizers"] = _optimizers_section(resolved, given.get("optimizers", {}))
     _check_consistency(resolved)
@@ -450,8 +463,26 @@ def _check_consistency(c: dict):
         raise ConfigError(str(error)) from None
 
 
-def load(path: str | Path | None, overrides: dict | None = None) -> dict:
-    """The resolved config of a TOML file (None: the paper's study), with overrides on top."""
+def resolve_saved(given: dict) -> dict:
+    """resolve() of a study's saved config: a key added since the study was saved takes the
+    value the study had in effect (SAVED_BEFORE), not the new default."""
+    given = {section: dict(values) if isinstance(values, dict) else values for section, values in given.items()}
+    for section, keys in SAVED_BEFORE.items():
+        values = given.setdefault(section, {})
+        if isinstance(values, dict):
+            for key, value in keys.items():
+                values.setdefault(key, value)
+    return resolve(given)
+
+
+def load_saved(path: str | Path) -> dict:
+    """The resolved config of a study's config.toml (study/folder.py reads every study so)."""
+    return load(path, saved=True)
+
+
+def load(path: str | Path | None, overrides: dict | None = None, saved: bool = False) -> dict:
+    """The resolved config of a TOML file (None: the paper's study), with overrides on top;
+    saved: the file is a study's own config.toml (resolve_saved)."""
     given = {}
     if path is not None:
         try:
@@ -467,7 +498,7 @@ def load(path: str | Path | None, overrides: dict | None = None) -> dict:
     for dotted, value in (overrides or {}).items():
         section, key = dotted.split(".")
         given.setdefault(section, {})[key] = value
-    return resolve(given)
+    return resolve_saved(given) if saved else resolve(given)
 
 
 def settings_of(c: dict) -> EvaluationSettings:
@@ -476,7 +507,7 @@ def settings_of(c: dict) -> EvaluationSettings:
     return EvaluationSettings(
         seeds=tuple(e["seeds"]), speeds=tuple(e["speeds"]), duration=e["duration"], start_mode=e["start_mode"],
         model=ModelConstants(**c["model"]),
-        solver=SolverSettings(rtol=e["rtol"], abs_tol=e["abs_tol"], max_steps=e["max_steps"],
+        solver=SolverSettings(version=e["solver"], rtol=e["rtol"], abs_tol=e["abs_tol"], max_steps=e["max_steps"],
                               run_time_limit=e["run_time_limit"]),
         terrain=terrain.TerrainSpec(**c["terrain"], duration=e["duration"]),
         constraints=design.Constraints(**{k: c["constraints"][k] for k in ZETA_KEYS}),

@@ -62,7 +62,7 @@ class StudyFolder:
     def config(self) -> dict:
         """The study's resolved config; a ConfigError naming the file when it cannot be read."""
         self.require()
-        return study_config.load(self.config_path)
+        return study_config.load_saved(self.config_path)
 
     @property
     def problem(self) -> TuningProblem:

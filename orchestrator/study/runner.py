@@ -144,7 +144,7 @@ class Study:
             raise StudyExists(f"{directory} already holds a study: continue that one with "
                               f"`run --resume {directory}`, or give this one another folder with "
                               f"`--name NEW` (results go to {directory.parent}/NEW)")
-        saved = study_config.load(study_config.save(resolved_config, directory / "config.toml"))
+        saved = study_config.load_saved(study_config.save(resolved_config, directory / "config.toml"))
         study = cls(resolved_config, directory)
         study._record_fingerprint(saved)        # as a resume will read it back
         study._lock = lock
@@ -335,7 +335,7 @@ class Study:
         """Whether the recorded config is this one once the keys added to the program since the
         study began take their defaults (which keep every earlier result as it was)."""
         try:
-            refilled = study_config.resolve(original)
+            refilled = study_config.resolve_saved(original)
         except (study_config.ConfigError, TypeError, AttributeError):
             return False
         return study_config.fingerprint(refilled) == study_config.fingerprint(self.config)

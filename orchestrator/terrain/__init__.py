@@ -28,7 +28,7 @@ from .paper import smoothed_slopes
 SOURCES = {"paper": paper, "iso8608": iso8608, "profile": measured}
 
 __all__ = ["ISO_CLASSES", "SOURCES", "TerrainSpec", "describe", "ensure_tables", "profile", "read_profile",
-           "smoothed_slopes", "spec_key", "table", "write_table"]
+           "sample_times", "smoothed_slopes", "spec_key", "table", "write_table"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,8 @@ class TerrainSpec:
     dt: float = 1e-4                  # s, sample spacing of the full-resolution profile
     duration: float = 10.0            # s
     table_step: float = 1e-3          # s, spacing of the table handed to the FMU
+    table_version: int = 2            # the times of a table: 2 exact decimals (0.003), 1 the doubles
+                                      # i * dt (0.0030000000000000001) of solver version 1's studies
 
     def __post_init__(self):
         problem = self._problem()
@@ -58,6 +60,8 @@ class TerrainSpec:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 return f"terrain.{name} must be > 0, got {value!r}"
+        if self.table_version not in (1, 2):
+            return f"the terrain table version must be 1 or 2, got {self.table_version!r}"
         return iso8608.problem(self) or measured.problem(self)
 
     @property
@@ -80,7 +84,20 @@ class TerrainSpec:
 def profile(seed: int, spec: TerrainSpec = TerrainSpec()) -> tuple[np.ndarray, np.ndarray]:
     """Full-resolution (time, height), every dt, with height 0 at time 0."""
     height = SOURCES[spec.source].heights(seed, spec)
-    return np.arange(height.size) * spec.dt, height
+    return sample_times(height.size, spec), height
+
+
+def sample_times(count: int, spec: TerrainSpec) -> np.ndarray:
+    """i * dt for i < count; from table version 2 on, each the double nearest the decimal a
+    reader writes (0.003 rather than 3 * 0.001 = 0.0030000000000000001)."""
+    times = np.arange(count) * spec.dt
+    return times if spec.table_version == 1 else np.round(times, decimals(spec.dt))
+
+
+def decimals(step: float) -> int:
+    """How many decimals the shortest text of step has: 4 for 1e-4, 5 for 2.5e-4 (at most 12)."""
+    text = f"{step:.12f}".rstrip("0")
+    return min(12, len(text.split(".")[1]) if "." in text else 0)
 
 
 def table(seed: int, spec: TerrainSpec = TerrainSpec()) -> tuple[np.ndarray, np.ndarray]:
@@ -120,6 +137,8 @@ def spec_key(spec: TerrainSpec) -> str:
     per spec); the paper's is that of its settings alone, as before there were sources."""
     source = SOURCES[spec.source]
     settings = {**{name: getattr(spec, name) for name in source.KEY_FIELDS}, **source.key_extras(spec)}
+    if spec.table_version != 1:          # version 1's tables keep their folders
+        settings["table_version"] = spec.table_version
     text = repr(sorted(settings.items()))
     return "terrain-" + hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -115,7 +115,7 @@ def call(function, *args, **kwargs) -> int:
 
 SIMULATION_STATES = 6          # y1 v1 y2 v2 and the two objective integrals
 PHASE_INSTANTIATED, PHASE_STEP_COMPLETE = 1, 4
-STATE_FORMAT_VERSION = 3
+STATE_FORMAT_VERSION = 4
 ME_STATES = 9                  # variables.def CONTINUOUS_STATE entries
 INTERFACE_CO_SIMULATION, INTERFACE_MODEL_EXCHANGE = 1, 2
 EVENT_TIMES = ("rim_time", "bottom_time", "airborne_time")
@@ -150,7 +150,7 @@ class StateLayout:
                   ("previous_error", "<d"), ("n_accepted", "<q"), ("n_rejected", "<q"),
                   *[(name, "<d") for name in EVENT_TIMES], *[(name, "<q") for name in EVENT_COUNTS],
                   ("min_x1", "<d"), ("min_x2", "<d"), ("events_t", "<d"), ("events_x1", "<d"),
-                  ("events_x2", "<d"),
+                  ("events_x2", "<d"), ("int_gap", "<d"), ("int_a1_sq", "<d"),
                   # Model Exchange's part, after Co-Simulation's
                   ("interface", "<I"), ("me_time", "<d"), *[(f"me_x{i}", "<d") for i in range(ME_STATES)],
                   *[(f"me_{name}", "<d") for name in EVENT_TIMES], *[(f"me_{name}", "<q") for name in EVENT_COUNTS],

@@ -13,6 +13,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 import build_fmu
+from orchestrator.problem import DEFAULT_RTOL
 
 
 @pytest.mark.slow
@@ -37,7 +38,7 @@ def test_model_description_comes_from_the_variable_list(fmu_path):
     assert by_name["y_ground"].causality == "input"
     assert description.coSimulation.canInterpolateInputs
     assert description.coSimulation.canGetAndSetFMUstate
-    assert float(description.defaultExperiment.tolerance) == 1e-5
+    assert float(description.defaultExperiment.tolerance) == DEFAULT_RTOL[2]   # solver version 2's
     assert {u.name for u in description.unitDefinitions} >= {"m", "N/m", "N.s/m", "m2/s3"}
 
 

@@ -41,10 +41,10 @@ def outputs(inst) -> list:
     return [inst.get(name) for name in output_names(inst)]
 
 
-def running(instance, table, until=0.5):
-    """An instance on the table, stepped to `until`."""
+def running(instance, table, until=0.5, **values):
+    """An instance on the table (with values set), stepped to `until`."""
     inst = instance()
-    assert inst.start(terrain_file=str(table)) == OK
+    assert inst.start(terrain_file=str(table), **values) == OK
     assert inst.step(0.0, until) == OK
     return inst
 
@@ -68,8 +68,9 @@ def assert_runs_like_a_fresh_instance(inst, instance, table, t=0.5):
     assert outputs(inst) == outputs(reference)
 
 
-def test_layout_matches_the_serialized_bytes(instance, terrain_csv, layout):
-    inst = running(instance, terrain_csv[0])
+@pytest.mark.parametrize("version, dimension", [(1, 6), (2, 4)])
+def test_layout_matches_the_serialized_bytes(instance, terrain_csv, layout, version, dimension):
+    inst = running(instance, terrain_csv[0], solver_version=version)
     data = serialized(inst)
     assert len(data) == layout.size
     assert layout.read(data, "magic") == b"QBFMUST\0"
@@ -77,10 +78,28 @@ def test_layout_matches_the_serialized_bytes(instance, terrain_csv, layout):
     assert layout.read(data, "guid").rstrip(b"\0").decode() == inst.unzipped.description.guid
     assert layout.read(data, "phase") == PHASE_STEP_COMPLETE and layout.read(data, "started") == 1
     assert layout.read(data, "k1") == 6000.0 and layout.read(data, "max_steps") == 1000000
-    assert (layout.read(data, "n"), layout.read(data, "n_controlled")) == (6, 4)
+    assert layout.read(data, "solver_version") == version
+    # version 1 integrates the objectives as integrator states, version 2 beside them
+    assert (layout.read(data, "n"), layout.read(data, "n_controlled")) == (dimension, 4)
+    integral = layout.read(data, "y4") if version == 1 else layout.read(data, "int_gap")
+    assert integral == inst.get("int_gap") > 0
     assert layout.read(data, "t") == 0.5 and layout.read(data, "y0") == inst.get("y1")
     assert layout.read(data, "table_in_use") == 1 and layout.read(data, "table_rows") == len(terrain_csv[1])
     assert layout.resealed(data) == data                     # the checksum is FNV-1a 64
+
+
+def test_a_state_of_the_other_solver_version_is_refused(instance, terrain_csv, layout):
+    inst = running(instance, terrain_csv[0])
+    status, state = deserialize(inst, layout.patched(serialized(inst), "solver_version", 1))
+    assert status == ERROR and state.value is None
+    assert "integrator dimensions 4/4, expected 6/4 for solver version 1" in inst.log_text()
+
+
+@pytest.mark.parametrize("field, value", [("int_gap", -1e-9), ("int_a1_sq", math.nan)])
+def test_negative_or_non_finite_integrals_are_refused(instance, terrain_csv, layout, field, value):
+    inst = running(instance, terrain_csv[0])
+    status, state = deserialize(inst, layout.patched(serialized(inst), field, value))
+    assert status == ERROR and "objective integrals" in inst.log_text()
 
 
 @pytest.mark.parametrize("field, value", [("n", 100), ("n", 7), ("n", -1), ("n_controlled", 8),
