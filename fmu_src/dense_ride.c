@@ -65,7 +65,7 @@ static double a1_sq_integral(const Dopri5Step *step)
 static void ground_span(Simulation *sim, double t, double h, TerrainSpan *span)
 {
     if (sim->table) {
-        terrain_table_span(sim->table, t, t + h, &sim->table_cursor, span);
+        terrain_table_span(sim->table, t, t + h, &sim->span_cursor, span);
         return;
     }
     span->start = simulation_ground(sim, t, NULL);

@@ -31,6 +31,7 @@ typedef struct {
      * y_ground + y_ground_slope * (t - input_time). */
     const TerrainTable *table;
     size_t table_cursor;
+    size_t span_cursor;  /* version 2's table cursor at the start of the next step: a hint, not state */
     double y_ground, y_ground_slope, input_time;
     Dopri5 solver;
     RideEvents events;   /* up to solver.t */

@@ -468,20 +468,23 @@ double terrain_table_piece(const TerrainTable *t, double time, size_t *cursor, d
 void terrain_table_span(const TerrainTable *t, double t0, double t1, size_t *cursor, TerrainSpan *span)
 {
     span->start = terrain_table_height(t, t0, cursor, NULL);
-    const size_t first = t0 < t->time[0] ? 0 : t0 >= t->time[t->n - 1] ? t->n : *cursor + 1;
+    /* the rows strictly after t0 and before t1 (the cursor is t0's segment), then t1 */
+    size_t row = t0 < t->time[0] ? 0 : t0 >= t->time[t->n - 1] ? t->n : *cursor + 1;
+    const size_t first = row;
+    while (row < t->n && t->time[row] < t1) row++;
+    if (row > first) *cursor = row - 1;            /* t1's segment, where the next span starts */
     span->end = terrain_table_height(t, t1, cursor, NULL);
-    span->below = span->above = 0.0;
     const double rise = (span->end - span->start) / (t1 - t0);
-    double time = t0, height = span->start;
-    span->integral = 0.0;
-    /* the rows strictly after t0 and before t1, then t1 */
-    for (size_t row = first; row < t->n && t->time[row] < t1; row++) {
-        const double departure = t->height[row] - (span->start + rise * (t->time[row] - t0));
-        if (departure < span->below) span->below = departure;
-        if (departure > span->above) span->above = departure;
-        span->integral += 0.5 * (height + t->height[row]) * (t->time[row] - time);
-        time = t->time[row];
-        height = t->height[row];
+    double time = t0, height = span->start, below = 0.0, above = 0.0, integral = 0.0;
+    for (size_t i = first; i < row; i++) {
+        const double departure = t->height[i] - (span->start + rise * (t->time[i] - t0));
+        below = departure < below ? departure : below;
+        above = departure > above ? departure : above;
+        integral += 0.5 * (height + t->height[i]) * (t->time[i] - time);
+        time = t->time[i];
+        height = t->height[i];
     }
-    span->integral += 0.5 * (height + span->end) * (t1 - time);
+    span->below = below;
+    span->above = above;
+    span->integral = integral + 0.5 * (height + span->end) * (t1 - time);
 }
