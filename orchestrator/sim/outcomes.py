@@ -39,7 +39,7 @@ class RideOutcome:
     bottom_outs: int = 0               # entries into x1 <= -1
     top_outs: int = 0                  # entries into x1 >= 0 (past full extension)
     airborne_time: float = math.nan    # s with x2 > 1
-    min_x1: float = math.nan           # smallest x1 and x2 at the integrator's points
+    min_x1: float = math.nan           # smallest x1 and x2 of the ride (solver 1: at the integrator's points)
     min_x2: float = math.nan
     seed: int = 0                      # the terrain seed, speed and condition ridden (set by the evaluator)
     speed: float = 0.0
