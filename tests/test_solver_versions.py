@@ -178,3 +178,11 @@ def test_ssp_of_a_saved_study_sets_version_1(tmp_path):
     with zipfile.ZipFile(out) as archive:
         sets = [archive.read(n).decode() for n in archive.namelist() if n.endswith(".ssv")]
     assert sets and all('name="solver_version"' in s and '<ssv:Integer value="1"' in s for s in sets)
+
+
+@pytest.mark.slow     # compare's figures
+def test_compare_rescores_a_saved_study_as_it_scored(tmp_path):
+    result = cli("compare", FIXTURE, "--rescore", "--seeds", "1,2", "--out", tmp_path, "--no-progress")
+    assert result.returncode == 0, result.stderr
+    table = pd.read_csv(tmp_path / "comparison.csv")
+    assert len(table) == 2 and (table["rescored_score"] == table["saved_score"]).all()     # bit for bit
