@@ -331,27 +331,30 @@ RIDE_EVENT_NOTES = """\
 ## Ride events
 
 In Co-Simulation, `rim_time`, `rim_strikes`, `bottom_time`, `bottom_outs`, `top_outs`,
-`airborne_time`, `min_x1` and `min_x2` are counted on the integrator's accepted steps
-(`fmu_src/ride_events.c`), since the start of the run; `fmi2Reset` clears them and the FMU
-state carries them. In Model Exchange the host integrates the three times as states and the
-counts change at state events (docs/fmi.md).
+`airborne_time`, `min_x1` and `min_x2` cover the run since its start (`fmu_src/ride_events.c`);
+`fmi2Reset` clears them and the FMU state carries them. How they are found depends on
+`solver_version`: version 2 (the default) follows the integrator's dense output inside every
+step, version 1 counts on its accepted steps. In Model Exchange the host integrates the three
+times as states and the counts change at state events (docs/fmi.md).
 
 - **Zones.** Rim: x2 <= 0 (tire fully compressed). Bottom-out: x1 <= -1 (suspension past full
   compression). Top-out: x1 >= 0 (past full extension). Airborne: x2 > 1 (gap > 0).
-- **Entries** (`rim_strikes`, `bottom_outs`, `top_outs`): an accepted point inside the zone
-  whose previous accepted point is outside it. The initial point counts when it is inside:
-  a design whose static equilibrium is on the rim has `rim_strikes` = 1 at t = 0, and the
-  unloaded start (`start_mode` 1, x1 = 0) is a top-out.
-- **Times** (`rim_time`, `bottom_time`, `airborne_time`): x1 and x2 are taken as linear in time
-  between two accepted points; a step with both ends inside counts whole, a step across the
-  zone's edge by the interpolated fraction.
-- **Minima** (`min_x1`, `min_x2`): over the accepted points, the initial one included.
-- **Resolution.** An excursion that begins and ends within one accepted step is missed (no
-  entry, no time), and the time of an entry or exit is good to about a step. On the default
-  design and terrain (seeds 1-20, rtol 1e-5) a 10 s run takes about 2280 accepted steps,
-  4.4 ms each on average; a rim-riding design (k1 = 3.6, k2 = 0.07 kN/m) takes 3.3 ms steps.
-  Communication points are accepted points too: a master stepping every 1 ms caps the steps
-  at 1 ms. A jump of the `y_ground` input shows at the next accepted point.
+- **Entries** (`rim_strikes`, `bottom_outs`, `top_outs`): version 2, a crossing into the zone,
+  wherever inside a step it falls; version 1, an accepted point inside the zone whose previous
+  accepted point is outside it. The initial point counts when it is inside: a design whose
+  static equilibrium is on the rim has `rim_strikes` = 1 at t = 0, and the unloaded start
+  (`start_mode` 1, x1 = 0) is a top-out.
+- **Times** (`rim_time`, `bottom_time`, `airborne_time`): version 2, the lengths between the
+  crossings; version 1, x1 and x2 taken as linear in time between two accepted points.
+- **Minima** (`min_x1`, `min_x2`): version 2, of the whole trajectory; version 1, over the
+  accepted points, the initial one included.
+- **Resolution.** Version 2 finds every crossing of the dense output, a quartic in time per
+  state (x2 a quartic on each linear piece of the terrain table), from rigorous range bounds,
+  so one 10 s `doStep` counts what 0.1 ms steps count. Version 1 misses an excursion that
+  begins and ends within one accepted step (no entry, no time): on the default design and
+  terrain (seeds 1-20, rtol 1e-5) a 10 s run takes about 2280 accepted steps, 4.4 ms each on
+  average, and a master stepping every 1 ms caps them at 1 ms. A jump of the `y_ground` input
+  shows at the next accepted point.
 """
 
 
