@@ -31,3 +31,10 @@ def terrain_csv(tmp_path_factory):
     time, height = terrain.table(3)
     path = terrain.write_table(tmp_path_factory.mktemp("terrain") / "seed3.csv", time, height)
     return path, time, height
+
+
+@pytest.fixture(scope="session")
+def seed1_csv(tmp_path_factory):
+    """The paper's terrain table of seed 1, the one the solver version 2 counts are quoted on."""
+    time, height = terrain.table(1)
+    return terrain.write_table(tmp_path_factory.mktemp("terrain_seed1") / "seed1.csv", time, height)

@@ -1,7 +1,9 @@
 /*
  * Exercises the FMU's C code through its FMI 3.0 functions, linked directly, for the
  * memory checker: Co-Simulation and Model Exchange runs, every kind of misuse, the
- * functions for what the model does not have, and corrupted FMU states.
+ * functions for what the model does not have, and corrupted FMU states, in both of
+ * Co-Simulation's solver versions (solver_version 1 and 2), and a ride through every
+ * ride-event zone, so that version 2's event search (quartic.c, dense_ride.c) runs.
  * Usage: fmi3_harness GOOD_TABLE BAD_TABLE CYCLES (absolute paths). Exit status 0 when
  * every call returned what it should.
  */
@@ -65,6 +67,13 @@ static fmi3Instance make_me(void)
                                         fmi3False, fmi3True, NULL, logger);
 }
 
+static void set_solver_version(fmi3Instance c, int version)
+{
+    const fmi3ValueReference vr = VR_solver_version;
+    const fmi3Int32 value = version;
+    EXPECT(fmi3SetInt32(c, &vr, 1, &value, 1), fmi3OK);
+}
+
 static fmi3Status step(fmi3Instance c, double t, double h, double *reached)
 {
     fmi3Boolean event = fmi3True, terminate = fmi3True, early = fmi3True;
@@ -98,7 +107,7 @@ static void state_round_trip(fmi3Instance c, double t)
     free(bytes);
 }
 
-static void co_simulation_run(const char *table)
+static void co_simulation_run(const char *table, int version)
 {
     fmi3Instance c = make_cs();
     const fmi3ValueReference file_vr = VR_terrain_file, k1_vr = VR_k1, mode_vr = VR_start_mode;
@@ -107,6 +116,7 @@ static void co_simulation_run(const char *table)
     EXPECT(fmi3SetString(c, &file_vr, 1, &table, 1), fmi3OK);
     EXPECT(fmi3SetFloat64(c, &k1_vr, 1, &k1, 1), fmi3OK);
     EXPECT(fmi3SetInt32(c, &mode_vr, 1, &mode, 1), fmi3OK);
+    set_solver_version(c, version);
     EXPECT(fmi3EnterInitializationMode(c, fmi3True, 1e-4, 0.0, fmi3False, 0.0), fmi3OK);
     EXPECT(fmi3ExitInitializationMode(c), fmi3OK);
     double reached = -1.0;
@@ -128,9 +138,53 @@ static void co_simulation_run(const char *table)
     EXPECT(fmi3Terminate(c), fmi3OK);
     EXPECT(fmi3Reset(c), fmi3OK);                 /* keeps the parsed table for the next run */
     EXPECT(fmi3SetString(c, &file_vr, 1, &table, 1), fmi3OK);
+    set_solver_version(c, 3 - version);           /* and the other version after the reset */
     EXPECT(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3True, 1.0), fmi3OK);
     EXPECT(fmi3ExitInitializationMode(c), fmi3OK);
     EXPECT(step(c, 0.0, 0.1, &reached), fmi3OK);
+    fmi3FreeInstance(c);
+}
+
+/* A soft, lightly damped design on the rough table in 10 ms steps, in the given solver
+ * version: it enters every zone; the zone times (and in version 2 the integrals, which
+ * cannot decrease) never decrease; a state saved mid-ride continues bit for bit. */
+static void event_ride(const char *table, int version)
+{
+    fmi3Instance c = make_cs();
+    const fmi3ValueReference design_vr[] = {VR_k1, VR_k2, VR_b_RH, VR_b_RL, VR_b_CL, VR_b_CH};
+    const fmi3Float64 design[] = {2500.0, 3000.0, 200.0, 200.0, 200.0, 200.0};
+    const fmi3ValueReference file_vr = VR_terrain_file;
+    const fmi3ValueReference reals[] = {VR_rim_time, VR_bottom_time, VR_airborne_time, VR_int_gap, VR_int_a1_sq};
+    const fmi3ValueReference counts_vr[] = {VR_rim_strikes, VR_bottom_outs, VR_top_outs};
+    fmi3Float64 before[5] = {0.0, 0.0, 0.0, 0.0, 0.0}, now[5], again[5];
+    fmi3Int32 counts[3];
+    double reached;
+    EXPECT(fmi3SetFloat64(c, design_vr, 6, design, 6), fmi3OK);
+    EXPECT(fmi3SetString(c, &file_vr, 1, &table, 1), fmi3OK);
+    set_solver_version(c, version);
+    EXPECT(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0), fmi3OK);
+    EXPECT(fmi3ExitInitializationMode(c), fmi3OK);
+    for (int k = 0; k < 150; k++) {
+        EXPECT(step(c, k * 0.01, 0.01, &reached), fmi3OK);
+        EXPECT(fmi3GetFloat64(c, reals, 5, now, 5), fmi3OK);
+        for (int i = 0; i < 5; i++) {
+            if (i < 3 || version == 2) CHECK(now[i] >= before[i]);
+            before[i] = now[i];
+        }
+        CHECK(now[0] + now[2] <= reached * (1.0 + 1e-12));
+    }
+    EXPECT(fmi3GetInt32(c, counts_vr, 3, counts, 3), fmi3OK);
+    CHECK(counts[0] > 0 && counts[1] > 0 && counts[2] > 0);
+    CHECK(now[0] > 0.0 && now[1] > 0.0 && now[2] > 0.0 && now[3] > 0.0);
+    fmi3FMUState state = NULL;
+    EXPECT(fmi3GetFMUState(c, &state), fmi3OK);
+    EXPECT(step(c, 1.5, 0.5, &reached), fmi3OK);
+    EXPECT(fmi3GetFloat64(c, reals, 5, now, 5), fmi3OK);
+    EXPECT(fmi3SetFMUState(c, state), fmi3OK);
+    EXPECT(step(c, 1.5, 0.5, &reached), fmi3OK);
+    EXPECT(fmi3GetFloat64(c, reals, 5, again, 5), fmi3OK);
+    CHECK(memcmp(now, again, sizeof now) == 0);
+    EXPECT(fmi3FreeFMUState(c, &state), fmi3OK);
     fmi3FreeInstance(c);
 }
 
@@ -346,11 +400,12 @@ static void flipped_states(fmi3Instance c, int model_exchange)
     free(bytes);
 }
 
-static void corrupted_states(const char *table)
+static void corrupted_states(const char *table, int version)
 {
     fmi3Instance cs = make_cs(), me = me_running(NULL);
     const fmi3ValueReference file_vr = VR_terrain_file;
     double reached;
+    set_solver_version(cs, version);
     EXPECT(fmi3SetString(cs, &file_vr, 1, &table, 1), fmi3OK);
     EXPECT(fmi3EnterInitializationMode(cs, fmi3False, 0.0, 0.0, fmi3False, 0.0), fmi3OK);
     EXPECT(fmi3ExitInitializationMode(cs), fmi3OK);
@@ -382,13 +437,17 @@ int main(int argc, char **argv)
     }
     const int cycles = atoi(argv[3]);
     for (int i = 0; i < cycles; i++) {
-        co_simulation_run(argv[1]);
+        for (int version = 1; version <= 2; version++) {
+            co_simulation_run(argv[1], version);
+            event_ride(argv[1], version);
+        }
         model_exchange_run(argv[1]);
         model_exchange_run(NULL);
         refused_instantiations();
         co_simulation_misuse(argv[1], argv[2]);
         model_exchange_misuse();
-        corrupted_states(argv[1]);
+        corrupted_states(argv[1], 1);
+        corrupted_states(argv[1], 2);
     }
     printf("%d cycles, %ld log messages, %d unexpected results\n", cycles, messages, failures);
     return failures ? 1 : 0;

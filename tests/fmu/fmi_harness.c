@@ -1,7 +1,9 @@
 /*
  * Exercises the FMU's C code through its FMI 2.0 functions, linked directly, for the
  * memory checker: many instantiate / run / fail / free cycles of Co-Simulation and Model
- * Exchange with every kind of misuse, corrupted FMU states among them.
+ * Exchange with every kind of misuse, corrupted FMU states among them, in both of
+ * Co-Simulation's solver versions (solver_version 1 and 2), and rides that enter every
+ * ride-event zone, so that version 2's event search (quartic.c, dense_ride.c) runs.
  * Usage: fmi_harness GOOD_TABLE BAD_TABLE CYCLES. Exit status 0 when every call
  * returned what it should.
  */
@@ -36,6 +38,14 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
         }                                                                           \
     } while (0)
 
+#define CHECK(condition)                                                            \
+    do {                                                                            \
+        if (!(condition)) {                                                         \
+            fprintf(stderr, "line %d: %s is false\n", __LINE__, #condition);        \
+            failures++;                                                             \
+        }                                                                           \
+    } while (0)
+
 static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
 
 static fmi2Component make(void)
@@ -44,13 +54,21 @@ static fmi2Component make(void)
                            &callbacks, fmi2False, fmi2True);
 }
 
-static void good_run(const char *table)
+static void set_solver_version(fmi2Component c, int version)
+{
+    const fmi2ValueReference vr = VR_solver_version;
+    const fmi2Integer value = version;
+    EXPECT(fmi2SetInteger(c, &vr, 1, &value), fmi2OK);
+}
+
+static void good_run(const char *table, int version)
 {
     fmi2Component c = make();
     const fmi2ValueReference file_vr = VR_terrain_file, k1_vr = VR_k1;
     const fmi2Real k1 = 5000.0;
     EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
     EXPECT(fmi2SetReal(c, &k1_vr, 1, &k1), fmi2OK);
+    set_solver_version(c, version);
     EXPECT(fmi2SetupExperiment(c, fmi2True, 1e-4, 0.0, fmi2False, 0.0), fmi2OK);
     EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
     EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
@@ -79,9 +97,96 @@ static void good_run(const char *table)
     EXPECT(fmi2Terminate(c), fmi2OK);
     EXPECT(fmi2Reset(c), fmi2OK);                 /* keeps the parsed table for the next run */
     EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
+    set_solver_version(c, 3 - version);           /* and the other version after the reset */
     EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
     EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
     EXPECT(fmi2DoStep(c, 0.0, 0.1, fmi2True), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
+/* ---- Rides through every ride-event zone ---------------------------------------------- */
+
+enum { RIDE_REALS = 5, RIDE_COUNTS = 3 };
+static const fmi2ValueReference ride_reals[RIDE_REALS] = {VR_rim_time, VR_bottom_time, VR_airborne_time,
+                                                          VR_int_gap, VR_int_a1_sq};
+static const fmi2ValueReference ride_counts[RIDE_COUNTS] = {VR_rim_strikes, VR_bottom_outs, VR_top_outs};
+
+/* A soft, lightly damped design that strikes the rim, bottoms out, tops out and leaves the
+ * ground on a rough table, in the given solver version, initialized at the FMU's default
+ * tolerance. */
+static fmi2Component soft_ride(const char *table, int version)
+{
+    fmi2Component c = make();
+    const fmi2ValueReference design_vr[] = {VR_k1, VR_k2, VR_b_RH, VR_b_RL, VR_b_CL, VR_b_CH};
+    const fmi2Real design[] = {2500.0, 3000.0, 200.0, 200.0, 200.0, 200.0};
+    const fmi2ValueReference file_vr = VR_terrain_file;
+    EXPECT(fmi2SetReal(c, design_vr, 6, design), fmi2OK);
+    set_solver_version(c, version);
+    if (table) EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    return c;
+}
+
+/* One communication step of a ride: the zone times (and, in version 2, whose integrals
+ * cannot decrease, the objective integrals) are no less than before. */
+static void ride_step(fmi2Component c, int version, double t, double h, fmi2Real before[RIDE_REALS])
+{
+    fmi2Real now[RIDE_REALS];
+    EXPECT(fmi2DoStep(c, t, h, fmi2True), fmi2OK);
+    EXPECT(fmi2GetReal(c, ride_reals, RIDE_REALS, now), fmi2OK);
+    for (int i = 0; i < RIDE_REALS; i++) {
+        if (i < 3 || version == 2) CHECK(now[i] >= before[i]);
+        before[i] = now[i];
+    }
+    CHECK(now[0] + now[2] <= (t + h) * (1.0 + 1e-12));     /* on the rim and airborne are disjoint */
+}
+
+/* The counts of the ride: each zone entered at least once. */
+static void entered_every_zone(fmi2Component c)
+{
+    fmi2Integer counts[RIDE_COUNTS];
+    fmi2Real reals[RIDE_REALS];
+    EXPECT(fmi2GetInteger(c, ride_counts, RIDE_COUNTS, counts), fmi2OK);
+    EXPECT(fmi2GetReal(c, ride_reals, RIDE_REALS, reals), fmi2OK);
+    CHECK(counts[0] > 0 && counts[1] > 0 && counts[2] > 0);
+    CHECK(reals[0] > 0.0 && reals[1] > 0.0 && reals[2] > 0.0 && reals[3] > 0.0);
+}
+
+/* The soft design on the table in 10 ms steps, and on the y_ground input, a swell given
+ * with its slope at each step; then a state saved mid-ride continues bit for bit. */
+static void event_rides(const char *table, int version)
+{
+    fmi2Real before[RIDE_REALS] = {0.0, 0.0, 0.0, 0.0, 0.0};
+    fmi2Component c = soft_ride(table, version);
+    for (int k = 0; k < 150; k++) ride_step(c, version, k * 0.01, 0.01, before);
+    entered_every_zone(c);
+
+    fmi2FMUstate state = NULL;
+    fmi2Real first[RIDE_REALS], again[RIDE_REALS];
+    EXPECT(fmi2GetFMUstate(c, &state), fmi2OK);
+    EXPECT(fmi2DoStep(c, 1.5, 0.5, fmi2True), fmi2OK);
+    EXPECT(fmi2GetReal(c, ride_reals, RIDE_REALS, first), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, state), fmi2OK);
+    EXPECT(fmi2DoStep(c, 1.5, 0.5, fmi2True), fmi2OK);
+    EXPECT(fmi2GetReal(c, ride_reals, RIDE_REALS, again), fmi2OK);
+    CHECK(memcmp(first, again, sizeof first) == 0);
+    EXPECT(fmi2FreeFMUstate(c, &state), fmi2OK);
+    fmi2FreeInstance(c);
+
+    memset(before, 0, sizeof before);
+    c = soft_ride(NULL, version);
+    const fmi2ValueReference ground_vr = VR_y_ground;
+    const fmi2Integer order = 1;
+    for (int k = 0; k < 150; k++) {
+        const double t = k * 0.01, w = 2.0 * 3.14159265358979 * 3.0;
+        const fmi2Real ground = 0.04 * sin(w * t) + 0.04 * (sin(7.3 * w * t) > 0.9), slope = 0.04 * w * cos(w * t);
+        EXPECT(fmi2SetReal(c, &ground_vr, 1, &ground), fmi2OK);
+        EXPECT(fmi2SetRealInputDerivatives(c, &ground_vr, 1, &order, &slope), fmi2OK);
+        ride_step(c, version, t, 0.01, before);
+    }
+    entered_every_zone(c);
     fmi2FreeInstance(c);
 }
 
@@ -126,12 +231,13 @@ static void failing_runs(const char *good_table, const char *bad_table)
 }
 
 /* An instance on the y_ground input with a slope, stepped to 0.1 s. */
-static fmi2Component running_on_input(void)
+static fmi2Component running_on_input(int version)
 {
     fmi2Component c = make();
     const fmi2ValueReference ground_vr = VR_y_ground;
     const fmi2Real slope = 0.2;
     const fmi2Integer order = 1;
+    set_solver_version(c, version);
     EXPECT(fmi2SetupExperiment(c, fmi2True, 1e-4, 0.0, fmi2False, 0.0), fmi2OK);
     EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
     EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
@@ -219,9 +325,9 @@ static void damaged_in_memory_states(fmi2Component c, fmi2Component other)
     if (copy) failures++;
 }
 
-static void corrupted_states(const char *good_table)
+static void corrupted_states(const char *good_table, int version)
 {
-    fmi2Component c = running_on_input(), other = running_on_input();
+    fmi2Component c = running_on_input(version), other = running_on_input(version);
     fmi2FMUstate good = NULL;
     EXPECT(fmi2GetFMUstate(c, &good), fmi2OK);
     flipped_serialized_states(c, good, INTERFACE_CO_SIMULATION);
@@ -444,9 +550,12 @@ int main(int argc, char **argv)
     }
     const int cycles = atoi(argv[3]);
     for (int i = 0; i < cycles; i++) {
-        good_run(argv[1]);
+        for (int version = 1; version <= 2; version++) {
+            good_run(argv[1], version);
+            event_rides(argv[1], version);
+            corrupted_states(argv[1], version);
+        }
         failing_runs(argv[1], argv[2]);
-        corrupted_states(argv[1]);
         extreme_runs();
         model_exchange_run(argv[1]);
         model_exchange_run(NULL);

@@ -25,6 +25,10 @@ DESIGNS = {
 }
 COUNTS = ("rim_strikes", "bottom_outs", "top_outs")
 RESULTS = ("int_gap", "int_a1_sq", "n_steps", *COUNTS)
+# Everything a Co-Simulation ride ends with: the results, the rejected steps, the zone times
+# and the minima, and the state at the end.
+ALL_RESULTS = (*RESULTS, "n_rejected", "rim_time", "bottom_time", "airborne_time", "min_x1", "min_x2",
+               "y1", "v1", "y2", "v2", "a1")
 
 
 def terrain_tables(directory) -> dict[int, str]:
@@ -68,8 +72,9 @@ class CoSimulation:
             return (self.slave.getInt32 if self.version == 3 else self.slave.getInteger)([v.valueReference])[0]
         return (self.slave.getFloat64 if self.version == 3 else self.slave.getReal)([v.valueReference])[0]
 
-    def run(self, values, steps=(RUN_TIME,)) -> dict:
-        """Reset, set values, initialize at the default tolerance, take the given steps."""
+    def run(self, values, steps=(RUN_TIME,), names=RESULTS) -> dict:
+        """Reset, set values, initialize at the default tolerance, take the given steps;
+        the named results at the end."""
         self.slave.reset()
         self._set(values)
         if self.version == 3:
@@ -82,7 +87,7 @@ class CoSimulation:
         for h in steps:
             self.slave.doStep(t, h)
             t += h
-        return {name: self._get(name) for name in RESULTS}
+        return {name: self._get(name) for name in names}
 
     def free(self):
         self.slave.terminate()

@@ -90,37 +90,63 @@ STEP_PLANS = {"one step": (fmi_runs.RUN_TIME,),
               "varying steps": (0.001, 0.25, 1.749, 3.0, 0.5, 4.5)}   # sums to 10 s
 
 
+@pytest.fixture(scope="module")
+def co_simulations(fmu_path, fmu3_path, tmp_path_factory):
+    """One long-lived Co-Simulation instance of each FMU, reset between runs."""
+    runs = {name: fmi_runs.CoSimulation(path, tmp_path_factory.mktemp(name))
+            for name, path in (("fmi2", fmu_path), ("fmi3", fmu3_path))}
+    yield runs
+    for run in runs.values():
+        run.free()
+
+
+def both_fmus(co_simulations, values, steps) -> tuple[dict, dict]:
+    return tuple(co_simulations[name].run(values, steps, fmi_runs.ALL_RESULTS) for name in ("fmi2", "fmi3"))
+
+
+@pytest.mark.parametrize("solver_version", [1, 2])
 @pytest.mark.parametrize("plan", list(STEP_PLANS))
-@pytest.mark.parametrize("design_name", ["default", "best"])
+@pytest.mark.parametrize("design_name", ["default", "best", "soft"])
 @pytest.mark.parametrize("seed", fmi_runs.SEEDS)
-def test_fmi3_co_simulation_is_bitwise_fmi2_co_simulation(fmu_path, fmu3_path, tables, seed, design_name,
-                                                          plan, tmp_path):
-    values = fmi_runs.start_values(design_name, tables[seed])
-    results = []
-    for path, name in ((fmu_path, "fmi2"), (fmu3_path, "fmi3")):
-        run = fmi_runs.CoSimulation(path, tmp_path / name)
-        try:
-            results.append(run.run(values, STEP_PLANS[plan]))
-        finally:
-            run.free()
-    fmi2, fmi3 = results
-    assert fmi3["int_gap"].hex() == fmi2["int_gap"].hex()
-    assert fmi3["int_a1_sq"].hex() == fmi2["int_a1_sq"].hex()
+def test_fmi3_co_simulation_is_bitwise_fmi2_co_simulation(co_simulations, tables, seed, design_name, plan,
+                                                          solver_version):
+    values = {**fmi_runs.start_values(design_name, tables[seed]), "solver_version": solver_version}
+    fmi2, fmi3 = both_fmus(co_simulations, values, STEP_PLANS[plan])
+    for name, value in fmi2.items():
+        if isinstance(value, float):
+            assert fmi3[name].hex() == value.hex(), name
     assert fmi3 == fmi2 and fmi2["n_steps"] > 0
+    if design_name == "soft":
+        assert fmi2["rim_strikes"] > 0 and fmi2["bottom_outs"] > 0      # the events are compared too
 
 
-def test_fmi3_state_serialization_resumes_the_run_exactly(fmu3_path, tables, tmp_path):
+@pytest.mark.parametrize("seed", fmi_runs.SEEDS)
+def test_both_fmus_ride_version_2_by_default(co_simulations, tables, seed):
+    """Without solver_version set, each FMU rides version 2, not version 1 (and a reset after
+    a version 1 ride restores the start value 2)."""
+    values = fmi_runs.start_values("soft", tables[seed])
+    version_1 = both_fmus(co_simulations, {**values, "solver_version": 1}, STEP_PLANS["one step"])
+    default = both_fmus(co_simulations, values, STEP_PLANS["one step"])
+    assert default == both_fmus(co_simulations, {**values, "solver_version": 2}, STEP_PLANS["one step"])
+    assert version_1[0] != default[0] and version_1[1] != default[1]
+
+
+@pytest.mark.parametrize("solver_version", [1, 2])
+def test_fmi3_state_serialization_resumes_the_run_exactly(fmu3_path, tables, tmp_path, solver_version):
     run = fmi_runs.CoSimulation(fmu3_path, tmp_path / "fmi3")
     slave = run.slave
     try:
-        run.run(fmi_runs.start_values("default", tables[1]), steps=(1.0,))
-        saved = slave.serializeFMUState(slave.getFMUState())
+        run.run({**fmi_runs.start_values("soft", tables[1]), "solver_version": solver_version}, steps=(1.0,))
+        live = slave.getFMUState()
+        saved = slave.serializeFMUState(live)
+        slave.freeFMUState(live)
         slave.doStep(1.0, 1.0)
-        first = run._get("int_a1_sq"), run._get("n_steps")
+        first = {name: run._get(name) for name in fmi_runs.ALL_RESULTS}
+        assert first["rim_strikes"] > 0
         state = slave.deserializeFMUState(saved)
         slave.setFMUState(state)
         slave.doStep(1.0, 1.0)
-        assert (run._get("int_a1_sq"), run._get("n_steps")) == first
+        assert {name: run._get(name) for name in fmi_runs.ALL_RESULTS} == first
         slave.freeFMUState(state)
     finally:
         run.free()

@@ -61,9 +61,10 @@ def deserialize(inst, data: bytes):
     return call(inst.slave.deserializeFMUState, data, state), state
 
 
-def assert_runs_like_a_fresh_instance(inst, instance, table, t=0.5):
-    """inst, at time t of a run on table, continues exactly as an undisturbed run."""
-    reference = running(instance, table, t)
+def assert_runs_like_a_fresh_instance(inst, instance, table, t=0.5, **values):
+    """inst, at time t of a run on table (with values set), continues exactly as an
+    undisturbed run."""
+    reference = running(instance, table, t, **values)
     assert inst.step(t, 0.5) == OK and reference.step(t, 0.5) == OK
     assert outputs(inst) == outputs(reference)
 
@@ -112,8 +113,9 @@ def test_changed_dimension_field_is_refused(instance, terrain_csv, layout, field
     assert_runs_like_a_fresh_instance(inst, instance, terrain_csv[0])
 
 
-def test_every_bit_flip_and_byte_inversion_is_refused(instance, terrain_csv, layout):
-    inst = running(instance, terrain_csv[0])
+@pytest.mark.parametrize("version", [1, 2])
+def test_every_bit_flip_and_byte_inversion_is_refused(instance, terrain_csv, layout, version):
+    inst = running(instance, terrain_csv[0], solver_version=version)
     data = serialized(inst)
     for offset in range(len(data)):
         for mask in [1 << bit for bit in range(8)] + [0xFF]:
@@ -123,7 +125,7 @@ def test_every_bit_flip_and_byte_inversion_is_refused(instance, terrain_csv, lay
             assert status == ERROR and state.value is None, (offset, mask)
     assert len(inst.messages) == 9 * len(data)
     assert all(m.startswith("fmi2DeSerializeFMUstate: ") for _, _, m in inst.messages)
-    assert_runs_like_a_fresh_instance(inst, instance, terrain_csv[0])
+    assert_runs_like_a_fresh_instance(inst, instance, terrain_csv[0], solver_version=version)
 
 
 STATE_SIZE = StateLayout().size
@@ -296,8 +298,9 @@ def step_with_input(inst, k: int) -> list:
     return outputs(inst)
 
 
+@pytest.mark.parametrize("version", [1, 2])
 @pytest.mark.parametrize("source", ["table", "input"])
-def test_round_trip_continues_bit_identically(instance, terrain_csv, source):
+def test_round_trip_continues_bit_identically(instance, terrain_csv, source, version):
     table = str(terrain_csv[0]) if source == "table" else ""
 
     def advance(inst, k):
@@ -307,11 +310,12 @@ def test_round_trip_continues_bit_identically(instance, terrain_csv, source):
         return outputs(inst)
 
     uninterrupted = instance()
-    assert uninterrupted.start(terrain_file=table) == OK
+    assert uninterrupted.start(terrain_file=table, solver_version=version) == OK
     expected = [advance(uninterrupted, k) for k in range(20)]
+    assert expected[-1] != expected[9]
 
     inst = instance()
-    assert inst.start(terrain_file=table) == OK
+    assert inst.start(terrain_file=table, solver_version=version) == OK
     for k in range(10):
         advance(inst, k)
     state = inst.slave.getFMUState()
@@ -330,3 +334,20 @@ def test_round_trip_continues_bit_identically(instance, terrain_csv, source):
     assert [advance(inst, k) for k in range(10, 20)] == expected[10:]
     inst.slave.freeFMUState(state)
     inst.slave.freeFMUState(restored)
+
+
+@pytest.mark.parametrize("saved_version, other_version", [(1, 2), (2, 1)])
+def test_a_state_carries_its_solver_version(instance, terrain_csv, saved_version, other_version):
+    """Restored into an instance running the other version, a state continues in its own."""
+    saver = running(instance, terrain_csv[0], solver_version=saved_version)
+    data = serialized(saver)
+    assert saver.step(0.5, 0.5) == OK
+    expected = outputs(saver)
+    other = running(instance, terrain_csv[0], solver_version=other_version)
+    assert other.step(0.5, 0.5) == OK
+    assert outputs(other) != expected                       # the versions do differ here
+    status, state = deserialize(other, data)
+    assert status == OK and call(other.slave.setFMUState, state) == OK
+    other.slave.freeFMUState(state)
+    assert other.get("solver_version") == saved_version
+    assert other.step(0.5, 0.5) == OK and outputs(other) == expected

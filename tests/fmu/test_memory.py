@@ -3,6 +3,7 @@ AddressSanitizer with UndefinedBehaviorSanitizer: the FMI 2.0 functions (Co-Simu
 Model Exchange, fmi_harness.c) and the FMI 3.0 functions (fmi3_harness.c)."""
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -43,7 +44,10 @@ def sanitized_harness(request, tmp_path_factory):
 def tables(tmp_path_factory):
     directory = tmp_path_factory.mktemp("tables")
     good, bad = directory / "good.csv", directory / "bad.csv"
-    good.write_text("time,y_ground\n" + "".join(f"{k * 0.01:.2f},{-0.002 * k:.4f}\n" for k in range(1001)))
+    # A rough descent: a soft design strikes the rim, bottoms out, tops out and leaves the
+    # ground on it within 1.5 s (the harnesses check), which runs version 2's event search.
+    good.write_text("time,y_ground\n" + "".join(f"{k * 0.01:.2f},{-0.002 * k + 0.03 * math.sin(1.3 * k):.4f}\n"
+                                                 for k in range(1001)))
     bad.write_text("time,y_ground\n0,0\n0.1,oops\n")
     return good, bad
 

@@ -1,5 +1,6 @@
 """The FMU's ride-event accumulators (rim, bottom-out, top-out, airborne, smallest x1/x2)
-against counts and times computed here from traces, across resets and FMU states."""
+against counts and times computed here from traces, across resets and FMU states; and solver
+version 2's, located inside one long step, against converged rides, fine traces and version 1."""
 from __future__ import annotations
 
 import math
@@ -8,9 +9,10 @@ import numpy as np
 import pytest
 from fmpy.fmi2 import fmi2FMUstate
 
+from orchestrator import terrain
 from orchestrator.sim.fmu import QuarterBikeFmu
 
-from .fmi_helpers import ERROR, OK, StateLayout, call
+from .fmi_helpers import ERROR, EVENT_COUNTS, EVENT_TIMES, OK, StateLayout, call
 
 EVENTS = ("rim_time", "rim_strikes", "bottom_time", "bottom_outs", "top_outs", "airborne_time",
           "min_x1", "min_x2")
@@ -165,30 +167,38 @@ def stepped(inst, t_from, t_to, step=0.1):
         assert inst.step(k * step, (k + 1) * step - k * step) == OK
 
 
-def test_a_restored_state_continues_bit_identically(instance, terrain_csv):
+def run_state(inst) -> dict:
+    """The events with the integrals and step counters: what a restored ride must repeat."""
+    return {**events(inst), **dict(zip(("int_gap", "int_a1_sq", "n_steps", "n_rejected"),
+                                       inst.get("int_gap", "int_a1_sq", "n_steps", "n_rejected")))}
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_a_restored_state_continues_bit_identically(instance, terrain_csv, version):
     table = str(terrain_csv[0])
     uninterrupted = instance()
-    assert uninterrupted.start(terrain_file=table, **SOFT_AND_LIGHTLY_DAMPED) == OK
+    assert uninterrupted.start(terrain_file=table, solver_version=version, **SOFT_AND_LIGHTLY_DAMPED) == OK
     stepped(uninterrupted, 0.0, 3.0)
-    expected = events(uninterrupted)
+    expected = run_state(uninterrupted)
+    assert expected["rim_strikes"] > 0 and expected["bottom_outs"] > 0
 
     inst = instance()
-    assert inst.start(terrain_file=table, **SOFT_AND_LIGHTLY_DAMPED) == OK
+    assert inst.start(terrain_file=table, solver_version=version, **SOFT_AND_LIGHTLY_DAMPED) == OK
     stepped(inst, 0.0, 1.5)
-    saved, at_save = inst.slave.getFMUState(), events(inst)
+    saved, at_save = inst.slave.getFMUState(), run_state(inst)
     data = inst.slave.serializeFMUState(saved)
     stepped(inst, 1.5, 3.0)
-    assert events(inst) == expected
+    assert run_state(inst) == expected
     inst.slave.setFMUState(saved)
-    assert events(inst) == at_save
+    assert run_state(inst) == at_save
     stepped(inst, 1.5, 3.0)
-    assert events(inst) == expected
+    assert run_state(inst) == expected
     restored = fmi2FMUstate()
     inst.slave.deserializeFMUState(data, restored)
     inst.slave.setFMUState(restored)
-    assert events(inst) == at_save
+    assert run_state(inst) == at_save
     stepped(inst, 1.5, 3.0)
-    assert events(inst) == expected
+    assert run_state(inst) == expected
     inst.slave.freeFMUState(saved)
     inst.slave.freeFMUState(restored)
 
@@ -198,9 +208,9 @@ def layout() -> StateLayout:
     return StateLayout()
 
 
-def saved_bytes(instance, table, until=1.0) -> tuple:
+def saved_bytes(instance, table, until=1.0, version=2) -> tuple:
     inst = instance()
-    assert inst.start(terrain_file=str(table), **RIM_RIDING) == OK
+    assert inst.start(terrain_file=str(table), solver_version=version, **RIM_RIDING) == OK
     assert inst.step(0.0, until) == OK
     state = inst.slave.getFMUState()
     data = inst.slave.serializeFMUState(state)
@@ -208,14 +218,19 @@ def saved_bytes(instance, table, until=1.0) -> tuple:
     return inst, data
 
 
-def test_the_serialized_state_holds_the_events(instance, terrain_csv, layout):
-    inst, data = saved_bytes(instance, terrain_csv[0])
+@pytest.mark.parametrize("version", [1, 2])
+def test_the_serialized_state_holds_the_events(instance, terrain_csv, layout, version):
+    inst, data = saved_bytes(instance, terrain_csv[0], version=version)
     now = events(inst)
     assert now["rim_strikes"] >= 1 and now["rim_time"] > 0.0
     for name in EVENTS:
         assert layout.read(data, name) == now[name], name
     assert layout.read(data, "events_t") == layout.read(data, "t") == 1.0
     assert (layout.read(data, "events_x1"), layout.read(data, "events_x2")) == tuple(inst.get("x1", "x2"))
+    assert layout.read(data, "solver_version") == version
+    # version 2 keeps the integrals beside the integrator; version 1 as its states 4 and 5
+    integrals = ("int_gap", "int_a1_sq") if version == 2 else ("y4", "y5")
+    assert [layout.read(data, field) for field in integrals] == inst.get("int_gap", "int_a1_sq")
 
 
 NAN, INF = float("nan"), float("inf")
@@ -280,3 +295,244 @@ def test_a_failed_run_reports_the_events_up_to_its_failure(driver, terrain_csv, 
     assert missing.failed and missing.steps == 0
     assert all(math.isnan(getattr(missing, name)) for name in EVENTS if name.endswith(("time", "x1", "x2")))
     assert (missing.rim_strikes, missing.bottom_outs, missing.top_outs) == (0, 0, 0)
+
+
+# ---- Solver version 2: events inside the step, integrals from the dense output ---------------
+# One 10 s doStep on the paper's terrain seed 1 (as the orchestrator scores), at the FMU's
+# default tolerance (setupExperiment without one: its DefaultExperiment's 3e-5).
+
+RIDE = 10.0
+TOP_OUT_PRONE = dict(k1=20000.0, b_RL=100.0, b_RH=100.0)     # stiff spring, light rebound
+SOFT_TIRE = dict(k2=3000.0, k1=2500.0, b_RH=300.0, b_RL=300.0, b_CL=300.0, b_CH=300.0)
+SEED1_DESIGNS = {"top-out prone": TOP_OUT_PRONE, "soft tire": SOFT_TIRE, "default": {}}
+# The counts of a reference ride (version 2 at rtol 1e-10, abs_tol 1e-12), which version 2
+# reaches at its default tolerance.
+CONVERGED = {"top-out prone": {"top_outs": 43}, "soft tire": {"rim_strikes": 46, "bottom_outs": 15},
+             "default": {"rim_strikes": 1}}
+RIDE_RESULTS = ("int_gap", "int_a1_sq", "n_steps", "n_rejected", *EVENTS)
+REFERENCE = dict(rtol=1e-10, abs_tol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def ride(unzipped, seed1_csv):
+    """ride(design, version, rtol=None, abs_tol=None): the results of one 10 s doStep on
+    seed 1 (rtol None: the FMU's default), each run once per module."""
+    done = {}
+
+    def run(design, version, rtol=None, abs_tol=None):
+        key = (design, version, rtol, abs_tol)
+        if key not in done:
+            inst = unzipped.instance()
+            try:
+                values = dict(terrain_file=str(seed1_csv), solver_version=version, **SEED1_DESIGNS[design])
+                if abs_tol is not None:
+                    values["abs_tol"] = abs_tol
+                assert inst.start(rtol=rtol, **values) == OK, inst.log_text()
+                assert inst.step(0.0, RIDE) == OK, inst.log_text()
+                done[key] = dict(zip(RIDE_RESULTS, inst.get(*RIDE_RESULTS)))
+            finally:
+                inst.free()
+        return done[key]
+    return run
+
+
+def scores(result) -> dict:
+    """Ground following and ride comfort of a 10 s ride."""
+    return {"GF": result["int_gap"] / RIDE, "RC": math.sqrt(result["int_a1_sq"] / RIDE)}
+
+
+def relative_errors(result, reference) -> dict:
+    ours, exact = scores(result), scores(reference)
+    return {name: abs(ours[name] - exact[name]) / exact[name] for name in ours}
+
+
+@pytest.mark.parametrize("design", SEED1_DESIGNS)
+def test_version_2_counts_the_converged_events_in_one_step(ride, design):
+    """At the default tolerance the counts are those of the reference ride, within 1: an
+    excursion that begins and ends inside one integrator step is found in its dense output."""
+    default, reference = ride(design, 2), ride(design, 2, **REFERENCE)
+    for name, count in CONVERGED[design].items():
+        assert abs(reference[name] - count) <= 1, (name, reference[name])
+        assert abs(default[name] - count) <= 1, (name, default[name])
+
+
+def test_the_default_tolerance_is_version_2s_3e_5(ride):
+    assert ride("default", 2) == ride("default", 2, rtol=3e-5)
+    assert ride("default", 2) != ride("default", 2, rtol=1e-5)
+
+
+def test_version_1_misses_top_outs_inside_its_steps(ride):
+    """Version 1 counts on accepted points only: the top-out prone design's short top-outs,
+    many within one integrator step, are missed (32 of 43 at the default tolerance)."""
+    version_1, version_2 = ride("top-out prone", 1), ride("top-out prone", 2)
+    converged = CONVERGED["top-out prone"]["top_outs"]
+    assert version_1["top_outs"] < converged - 1
+    assert version_1["top_outs"] < version_2["top_outs"]
+    assert version_1["n_steps"] > 0.5 * version_2["n_steps"]     # not for want of steps
+
+
+def test_version_2_attempts_at_the_default_tolerance(ride):
+    """The default design's integrator attempts (accepted + rejected) at rtol 3e-5: 2286."""
+    result = ride("default", 2)
+    assert 0 < result["n_steps"] + result["n_rejected"] <= 2350
+
+
+# Version 2's relative score error at its default tolerance, measured (seed 1):
+#   top-out prone GF 5.5e-6 RC 2.0e-6, soft tire GF 5.0e-5 RC 2.1e-5, default GF 3.8e-5 RC 4.7e-6;
+# version 1's at rtol 1e-5: GF 8.7e-5 RC 7.7e-6, GF 1.5e-5 RC 8.2e-7, GF 1.1e-5 RC 1.6e-6.
+# One ride's error is one sample of a wide distribution (docs/tolerance.md): on seed 1 two GF
+# errors miss the target, which the 20-seed means meet (the slow test below).
+GF_MISSES_THE_TARGET = pytest.mark.xfail(
+    strict=True, reason="on seed 1 alone version 2's GF error at rtol 3e-5 (default 3.8e-5, soft tire 5.0e-5) "
+                        "is above both 3e-5 and version 1's at rtol 1e-5 (1.1e-5, 1.5e-5)")
+
+
+@pytest.mark.parametrize("design, score", [
+    ("top-out prone", "GF"), ("top-out prone", "RC"),
+    pytest.param("soft tire", "GF", marks=GF_MISSES_THE_TARGET), ("soft tire", "RC"),
+    pytest.param("default", "GF", marks=GF_MISSES_THE_TARGET), ("default", "RC")])
+def test_version_2_scores_are_as_accurate_as_version_1s(ride, design, score):
+    """The target, for the one ride on seed 1: within max(3e-5, version 1's error at rtol
+    1e-5) of the reference."""
+    reference = ride(design, 2, **REFERENCE)
+    version_1 = relative_errors(ride(design, 1, rtol=1e-5), reference)[score]
+    version_2 = relative_errors(ride(design, 2), reference)[score]
+    assert version_2 <= max(3e-5, version_1)
+
+
+@pytest.mark.parametrize("design", SEED1_DESIGNS)
+def test_version_2_scores_are_within_1e_4_of_the_reference(ride, design):
+    """What version 2 does reach at its default tolerance, with a margin of 2: 0.01 %, a
+    tenth of the 0.1 % rule of docs/tolerance.md. The reference itself is converged: version
+    2 at rtol 1e-11 moves its scores by under 1e-8."""
+    reference = ride(design, 2, **REFERENCE)
+    for score, error in relative_errors(ride(design, 2), reference).items():
+        assert error <= 1e-4, (score, error)
+
+
+@pytest.mark.parametrize("design", SEED1_DESIGNS)
+def test_the_reference_is_version_1s_converged_ride_too(ride, design):
+    """The references above are version 2's own; version 1, whose integrals and events take
+    none of version 2's code, converges to the same ride: its GF (a kinked integrand, which
+    converges slowly: 2.2e-5 off on the top-out prone design) and RC (under 2e-9) agree, and
+    so do the counts."""
+    version_2, version_1 = ride(design, 2, **REFERENCE), ride(design, 1, **REFERENCE)
+    errors = relative_errors(version_1, version_2)
+    assert errors["GF"] <= 5e-5 and errors["RC"] <= 1e-7, errors
+    assert [version_1[name] for name in EVENT_COUNTS] == [version_2[name] for name in EVENT_COUNTS]
+
+
+SEEDS_20 = range(1, 21)
+
+
+@pytest.fixture(scope="module")
+def twenty_tables(tmp_path_factory) -> dict[int, str]:
+    directory = tmp_path_factory.mktemp("twenty_seeds")
+    return {seed: str(terrain.write_table(directory / f"seed{seed}.csv", *terrain.table(seed))) for seed in SEEDS_20}
+
+
+def one_ride(inst, table, version, rtol, **values) -> list:
+    """A 10 s doStep of an instance reused from ride to ride (reset first)."""
+    assert call(inst.slave.reset) == OK
+    assert inst.start(rtol=rtol, terrain_file=table, solver_version=version, **values) == OK, inst.log_text()
+    assert inst.step(0.0, RIDE) == OK, inst.log_text()
+    return inst.get("int_gap", "int_a1_sq", *EVENT_COUNTS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("design", SEED1_DESIGNS)
+def test_version_2_loses_no_accuracy_against_version_1_over_20_seeds(unzipped, twenty_tables, design):
+    """docs/tolerance.md's rule for version 2's 3e-5: a design's 20-seed mean GF and RC within
+    max(version 1's error at rtol 1e-5, 3e-5) of the reference's (measured: version 2 at most
+    2.1e-5, the top-out prone design's GF); and every ride's counts within 2 of the reference's
+    (the top-out prone design is off by 2 on one seed; version 1 by up to 18)."""
+    rides = {}
+    for key, rtol, extra in (("reference", 1e-10, {"abs_tol": 1e-12}), ("version 2", None, {}),
+                             ("version 1", 1e-5, {})):
+        version = 1 if key == "version 1" else 2
+        inst = unzipped.instance()
+        try:
+            rides[key] = np.array([one_ride(inst, table, version, rtol, **SEED1_DESIGNS[design], **extra)
+                                   for table in twenty_tables.values()])
+        finally:
+            inst.free()
+
+    def means(r):
+        return {"GF": np.mean(r[:, 0] / RIDE), "RC": np.mean(np.sqrt(r[:, 1] / RIDE))}
+
+    exact = means(rides["reference"])
+    errors = {key: {name: abs(value - exact[name]) / exact[name] for name, value in means(rides[key]).items()}
+              for key in ("version 1", "version 2")}
+    for name in ("GF", "RC"):
+        assert errors["version 2"][name] <= max(3e-5, errors["version 1"][name]), (name, errors)
+    assert np.max(np.abs(rides["version 2"][:, 2:] - rides["reference"][:, 2:])) <= 2
+
+
+def test_on_flat_ground_a1_squared_stays_non_negative_only_under_version_2(instance):
+    """At rest on flat ground a1 is about 0, and version 1's quadrature of a1^2 (a
+    Dormand-Prince weight is negative) drifts below 0: -3.4e-8 after 10 s. Version 2 adds
+    a Gauss-Legendre sum of squares, which cannot be negative."""
+    integrals = {}
+    for version in (1, 2):
+        inst = instance()
+        assert inst.start(rtol=None, y_ground=0.0, solver_version=version) == OK
+        assert inst.step(0.0, RIDE) == OK
+        integrals[version] = inst.get("int_a1_sq")
+        assert inst.get("int_gap") == 0.0
+    assert -1e-7 < integrals[1] < 0.0
+    assert 0.0 <= integrals[2] < 1e-8
+
+
+MONOTONE = ("int_gap", "int_a1_sq", "rim_time", "bottom_time", "airborne_time")
+
+
+@pytest.mark.parametrize("design", ["soft tire", "top-out prone", "default"])
+def test_version_2_integrals_and_zone_times_never_decrease(instance, seed1_csv, design):
+    """A ride in 1 ms doSteps: from each communication point to the next the integrals and
+    the zone times grow or stay, the counts too, and the disjoint zones' times (airborne,
+    x2 > 1, and on the rim, x2 <= 0) add up to no more than the time elapsed."""
+    inst = instance()
+    assert inst.start(rtol=None, terrain_file=str(seed1_csv), solver_version=2, **SEED1_DESIGNS[design]) == OK
+    reals, integers = [inst.vr(name) for name in MONOTONE], [inst.vr(name) for name in EVENT_COUNTS]
+    before, counts_before = [0.0] * len(MONOTONE), [0] * len(EVENT_COUNTS)
+    for k in range(round(RIDE / SAMPLE)):
+        assert inst.step(k * SAMPLE, SAMPLE) == OK, inst.log_text()
+        now, counts = inst.slave.getReal(reals), inst.slave.getInteger(integers)
+        decreased = [name for name, a, b in zip(MONOTONE, before, now) if b < a]
+        assert not decreased, (k, decreased)
+        assert all(b >= a for a, b in zip(counts_before, counts)), k
+        values = dict(zip(MONOTONE, now))
+        elapsed = (k + 1) * SAMPLE
+        assert values["airborne_time"] + values["rim_time"] <= elapsed * (1 + 1e-12), k
+        assert values["bottom_time"] <= elapsed * (1 + 1e-12), k
+        before, counts_before = now, counts
+    assert before[1] > 0 and before[MONOTONE.index("airborne_time")] > 0   # not a vacuous ride
+
+
+FINE = 1e-4           # s: communication step of the fine trace
+
+
+def fine_trace_events(inst, seed1_csv, design, version) -> dict:
+    assert inst.start(rtol=None, terrain_file=str(seed1_csv), solver_version=version, **SEED1_DESIGNS[design]) == OK
+    for k in range(round(RIDE / FINE)):
+        assert inst.step(k * FINE, (k + 1) * FINE - k * FINE) == OK, inst.log_text()
+    return events(inst)
+
+
+@pytest.mark.parametrize("fine_version", [1, 2])
+@pytest.mark.parametrize("design", SEED1_DESIGNS)
+def test_version_2_events_of_one_step_agree_with_a_fine_trace(instance, ride, seed1_csv, design, fine_version):
+    """The events located in the dense output of a 10 s doStep against those of a ride in
+    0.1 ms doSteps, whose integrator steps are all that short (under version 1 the events
+    between its points are linear in time): counts within 1, zone times within 0.5 ms,
+    minima within 1e-3 (measured: at most 1.2e-4 s and 7e-5)."""
+    one_step = ride(design, 2)
+    fine = fine_trace_events(instance(), seed1_csv, design, fine_version)
+    for name in EVENT_COUNTS:
+        assert abs(one_step[name] - fine[name]) <= 1, (name, one_step[name], fine[name])
+    for name in EVENT_TIMES:
+        assert one_step[name] == pytest.approx(fine[name], abs=5e-4), name
+    for name in ("min_x1", "min_x2"):
+        assert one_step[name] == pytest.approx(fine[name], abs=1e-3), name
+    for name, count in CONVERGED[design].items():
+        assert abs(fine[name] - count) <= 1, name                     # the fine trace sees them too
