@@ -9,6 +9,7 @@
  *             3  special: (offset, choice) pairs write an 8-byte edge value (NaN, inf, -1, ...), resealed
  *   bit 4     Model Exchange instead of Co-Simulation (the instance and its valid state)
  *   bit 5     FMI 3.0 instead of FMI 2.0
+ *   bit 6     solver version 1 instead of 2 (Co-Simulation's numerics, a parameter of the state)
  * Whatever the input, the instance must come out usable: Reset and a new run succeed.
  */
 #include <math.h>
@@ -47,13 +48,13 @@ static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String c
 
 static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
 
-/* Which FMI version and interface an input exercises. */
+/* Which FMI version, interface and solver version an input exercises. */
 typedef struct {
-    int fmi3, model_exchange;
+    int fmi3, model_exchange, version1;
 } Face;
 
-enum { FACES = 4 };
-static int face_index(Face f) { return f.fmi3 * 2 + f.model_exchange; }
+enum { FACES = 8 };
+static int face_index(Face f) { return f.version1 * 4 + f.fmi3 * 2 + f.model_exchange; }
 
 static void *instantiate(Face f)
 {
@@ -123,19 +124,23 @@ static int me_steps(Face f, void *c, double t, double h, int steps)
     return ok;
 }
 
-/* A short run on the y_ground input (no terrain table); 1 if every call succeeded. */
+/* A short run on the y_ground input (no terrain table), in the face's solver version; 1 if
+ * every call succeeded. */
 static int short_run(Face f, void *c)
 {
-    const fmi2ValueReference ground_vr = VR_y_ground;
+    const fmi2ValueReference ground_vr = VR_y_ground, version_vr = VR_solver_version;
     const double ground = 0.01, slope = -0.3;
-    const fmi2Integer order = 1;
+    const fmi2Integer order = 1, version = f.version1 ? 1 : 2;
+    const fmi3Int32 version3 = version;
     int ok;
     if (f.fmi3)
-        ok = fmi3SetFloat64(c, &ground_vr, 1, &ground, 1) == fmi3OK
+        ok = fmi3SetInt32(c, &version_vr, 1, &version3, 1) == fmi3OK
+            && fmi3SetFloat64(c, &ground_vr, 1, &ground, 1) == fmi3OK
             && fmi3EnterInitializationMode(c, fmi3True, 1e-4, 0.0, fmi3False, 0.0) == fmi3OK
             && fmi3ExitInitializationMode(c) == fmi3OK;
     else
-        ok = fmi2SetReal(c, &ground_vr, 1, &ground) == fmi2OK
+        ok = fmi2SetInteger(c, &version_vr, 1, &version) == fmi2OK
+            && fmi2SetReal(c, &ground_vr, 1, &ground) == fmi2OK
             && fmi2SetupExperiment(c, fmi2True, 1e-4, 0.0, fmi2False, 0.0) == fmi2OK
             && fmi2EnterInitializationMode(c) == fmi2OK
             && fmi2ExitInitializationMode(c) == fmi2OK;
@@ -284,7 +289,7 @@ static void run_restored(Face f, void *c, void *state)
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     if (size == 0) return 0;
-    const Face f = {(data[0] >> 5) & 1, (data[0] >> 4) & 1};
+    const Face f = {(data[0] >> 5) & 1, (data[0] >> 4) & 1, (data[0] >> 6) & 1};
     if (!made[face_index(f)]) make_valid_state(f);
     uint8_t scratch[MAX_STATE];
     size_t state_size;
