@@ -1,11 +1,14 @@
+#include <float.h>
 #include <math.h>
 
 #include "quartic.h"
 
-/* Subdivision stops at intervals 2^-MAX_DEPTH of a piece, or after MAX_SPLITS splits of
- * one search (a polynomial that hugs an edge, such as a constant on it): a crossing left
- * unresolved there is placed at the interval's middle. */
+/* Subdivision stops where the polynomial is flat within rounding (as at a touch of the
+ * edge or a constant on it), at intervals 2^-MAX_DEPTH of a piece, or after MAX_SPLITS
+ * splits of one search: a crossing left unresolved there is placed at the interval's
+ * middle. */
 enum { MAX_DEPTH = 40, MAX_SPLITS = 200 };
+static const double FLAT = 16.0 * DBL_EPSILON;   /* of the values' magnitude */
 
 double quartic_value(const Quartic *p, double x)
 {
@@ -149,7 +152,8 @@ static void crossings_on(const Quartic *p, Zone zone, double a, double b, double
         return;
     }
     const double middle = 0.5 * (a + b);
-    if (depth >= MAX_DEPTH || list->splits <= 0 || middle <= a || middle >= b) {
+    const int flat = high - low <= FLAT * (fabs(low) + fabs(high) + fabs(zone.edge));
+    if (flat || depth >= MAX_DEPTH || list->splits <= 0 || middle <= a || middle >= b) {
         if (inside_a != inside_b) add_crossing(list, middle);
         return;
     }

@@ -85,11 +85,10 @@ def test_minimum_matches_a_refined_sampling(report):
     assert line["cases"] == TRIALS // 4 and line["failures"] == 0 and line["worst"] < 1e-11
 
 
-@pytest.mark.xfail(strict=True, reason="one split budget and one crossing list per search: a touch within "
-                                       "rounding of the edge spends them, and crossings elsewhere in the piece "
-                                       "are lost (never met on the paper's terrain, seeds 1-3)")
 def test_a_touch_within_rounding_does_not_hide_other_crossings(quartic_check):
-    """p = edge + (x - 0.2)^2 (x - 0.8)(x - 0.9): the search must still find 0.8 and 0.9."""
+    """p = edge + (x - 0.2)^2 (x - 0.8)(x - 0.9): the search must still find 0.8 and 0.9 (the
+    search stops dividing where the polynomial is flat within rounding, so the touch at 0.2
+    cannot spend its split budget)."""
     result = subprocess.run([str(quartic_check), "touch"], capture_output=True, text=True, timeout=60)
     assert "failures" in result.stdout, result.stderr
     assert result.returncode == 0, result.stdout
