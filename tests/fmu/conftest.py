@@ -38,3 +38,10 @@ def seed1_csv(tmp_path_factory):
     """The paper's terrain table of seed 1, the one the solver version 2 counts are quoted on."""
     time, height = terrain.table(1)
     return terrain.write_table(tmp_path_factory.mktemp("terrain_seed1") / "seed1.csv", time, height)
+
+
+@pytest.fixture(scope="session")
+def seed1_version_1_csv(tmp_path_factory):
+    """The same table as solver version 1's studies ride it (times i * dt)."""
+    time, height = terrain.table(1, terrain.TerrainSpec(table_version=1))
+    return terrain.write_table(tmp_path_factory.mktemp("terrain_seed1_v1") / "seed1.csv", time, height)

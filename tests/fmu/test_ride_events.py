@@ -314,17 +314,19 @@ REFERENCE = dict(rtol=1e-10, abs_tol=1e-12)
 
 
 @pytest.fixture(scope="module")
-def ride(unzipped, seed1_csv):
-    """ride(design, version, rtol=None, abs_tol=None): the results of one 10 s doStep on
-    seed 1 (rtol None: the FMU's default), each run once per module."""
+def ride(unzipped, seed1_csv, seed1_version_1_csv):
+    """ride(design, version, rtol=None, abs_tol=None, table=2): the results of one 10 s doStep
+    on seed 1 (rtol None: the FMU's default) on the table of version `table` (each version's
+    studies ride their own: version 1's times are the doubles i * dt), each run once per module."""
     done = {}
+    tables = {1: seed1_version_1_csv, 2: seed1_csv}
 
-    def run(design, version, rtol=None, abs_tol=None):
-        key = (design, version, rtol, abs_tol)
+    def run(design, version, rtol=None, abs_tol=None, table=2):
+        key = (design, version, rtol, abs_tol, table)
         if key not in done:
             inst = unzipped.instance()
             try:
-                values = dict(terrain_file=str(seed1_csv), solver_version=version, **SEED1_DESIGNS[design])
+                values = dict(terrain_file=str(tables[table]), solver_version=version, **SEED1_DESIGNS[design])
                 if abs_tol is not None:
                     values["abs_tol"] = abs_tol
                 assert inst.start(rtol=rtol, **values) == OK, inst.log_text()
@@ -377,26 +379,25 @@ def test_version_2_attempts_at_the_default_tolerance(ride):
     assert 0 < result["n_steps"] + result["n_rejected"] <= 2350
 
 
-# Version 2's relative score error at its default tolerance, measured (seed 1):
+# Version 2's relative score error at its default tolerance, measured (seed 1, its table):
 #   top-out prone GF 5.5e-6 RC 2.0e-6, soft tire GF 5.0e-5 RC 2.1e-5, default GF 3.8e-5 RC 4.7e-6;
-# version 1's at rtol 1e-5: GF 8.7e-5 RC 7.7e-6, GF 1.5e-5 RC 8.2e-7, GF 1.1e-5 RC 1.6e-6.
-# One ride's error is one sample of a wide distribution (docs/tolerance.md): on seed 1 two GF
-# errors miss the target, which the 20-seed means meet (the slow test below).
+# version 1's at rtol 1e-5, as its studies ride (their table): GF 6.2e-6 RC 1.4e-5, GF 1.5e-4
+# RC 3.1e-6, GF 6.4e-6 RC 1.6e-5. One ride's error is one sample of a wide distribution
+# (docs/tolerance.md): on seed 1 the default design's GF error misses the target, which its
+# 20-seed mean meets (the slow test below).
 GF_MISSES_THE_TARGET = pytest.mark.xfail(
-    strict=True, reason="on seed 1 alone version 2's GF error at rtol 3e-5 (default 3.8e-5, soft tire 5.0e-5) "
-                        "is above both 3e-5 and version 1's at rtol 1e-5 (1.1e-5, 1.5e-5)")
+    strict=True, reason="on seed 1 alone version 2's GF error of the default design at rtol 3e-5 (3.8e-5) is "
+                        "above both 3e-5 and version 1's at rtol 1e-5 (6.4e-6)")
 
 
 @pytest.mark.parametrize("design, score", [
-    ("top-out prone", "GF"), ("top-out prone", "RC"),
-    pytest.param("soft tire", "GF", marks=GF_MISSES_THE_TARGET), ("soft tire", "RC"),
+    ("top-out prone", "GF"), ("top-out prone", "RC"), ("soft tire", "GF"), ("soft tire", "RC"),
     pytest.param("default", "GF", marks=GF_MISSES_THE_TARGET), ("default", "RC")])
 def test_version_2_scores_are_as_accurate_as_version_1s(ride, design, score):
     """The target, for the one ride on seed 1: within max(3e-5, version 1's error at rtol
-    1e-5) of the reference."""
-    reference = ride(design, 2, **REFERENCE)
-    version_1 = relative_errors(ride(design, 1, rtol=1e-5), reference)[score]
-    version_2 = relative_errors(ride(design, 2), reference)[score]
+    1e-5) of the reference, each version on its own table against the reference on it."""
+    version_1 = relative_errors(ride(design, 1, rtol=1e-5, table=1), ride(design, 2, **REFERENCE, table=1))[score]
+    version_2 = relative_errors(ride(design, 2), ride(design, 2, **REFERENCE))[score]
     assert version_2 <= max(3e-5, version_1)
 
 
