@@ -54,9 +54,14 @@ def table1_markdown(v1: StudyFolder, v2: StudyFolder, weightings) -> list[str]:
     return lines
 
 
-def events_of(evaluator: Evaluator, x) -> dict:
+def events_of(evaluator: Evaluator, x, weights=None) -> dict:
+    """The means per ride of the events; with weights, the point's score, GF and RC too."""
     point = evaluator.evaluate(x)
-    return {e: float(np.mean([getattr(r, e) for r in point.rides])) for e in EVENTS}
+    counted = {e: float(np.mean([getattr(r, e) for r in point.rides])) for e in EVENTS}
+    if weights is not None:
+        counted.update(score=point.score(weights), ground_following=point.ground_following,
+                       ride_comfort=point.ride_comfort)
+    return counted
 
 
 def bests_markdown(v1: StudyFolder, v2: StudyFolder, weightings, scratch: Path) -> list[str]:
@@ -65,8 +70,8 @@ def bests_markdown(v1: StudyFolder, v2: StudyFolder, weightings, scratch: Path) 
     rescorer = Evaluator(dataclasses.replace(settings, solver=dataclasses.replace(
         v2.problem.settings.solver)), scratch)
     own = {1: Evaluator(settings, scratch), 2: Evaluator(v2.problem.settings, scratch)}
-    lines = ["| weighting | solver | optimizer | score | GF | RC | design " + " ".join(design.NAMES)
-             + " | rim strikes | bottom-outs | top-outs | time on the rim, s | airborne, s |",
+    lines = ["| weighting | solver | optimizer | score | GF | RC | design (" + ", ".join(design.NAMES)
+             + ") | rim strikes | bottom-outs | top-outs | time on the rim, s | airborne, s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for w in weightings:
         for version, table in ((1, one), (2, two)):
@@ -75,15 +80,15 @@ def bests_markdown(v1: StudyFolder, v2: StudyFolder, weightings, scratch: Path) 
             counted = events_of(own[version], x)
             lines.append(_best_line(w, f"v{version}", row, x, counted))
             if version == 1:
-                lines.append(_best_line(w, "v1's best under v2", None, x, events_of(rescorer, x)))
+                rescored = events_of(rescorer, x, w)
+                lines.append(_best_line(w, "v1's best under v2", {"optimizer": "", **rescored}, x, rescored))
     for evaluator in (rescorer, *own.values()):
         evaluator.close()
     return lines
 
 
 def _best_line(w, label, row, x, counted) -> str:
-    scores = (f"{row['optimizer']} | {row['score']:.5g} | {row['ground_following']:.5g} | {row['ride_comfort']:.5g}"
-              if row is not None else " | | | ")
+    scores = f"{row['optimizer']} | {row['score']:.5g} | {row['ground_following']:.5g} | {row['ride_comfort']:.5g}"
     shown = ", ".join(f"{v:.4g}" for v in x)
     return (f"| {weighting_text(*w)} | {label} | {scores} | {shown} | {counted['rim_strikes']:.2f} | "
             f"{counted['bottom_outs']:.2f} | {counted['top_outs']:.2f} | {counted['rim_time']:.3f} | "
