@@ -183,6 +183,7 @@ def main():
     print(verdict)
     if args.markdown:
         write_between_markers(args.markdown, markdown(results, summaries, choice, reference_points) + "\n" + verdict + "\n")
+    return results, summaries, choice
 
 
 BEGIN, END = "<!-- bench/tolerance.py: begin -->\n", "<!-- bench/tolerance.py: end -->\n"

@@ -100,3 +100,45 @@ def test_the_optimizer_bench_writes_its_table_between_the_markers_only(tmp_path,
     optimizer_bench.main(TINY + ["--write-docs", "--docs", str(docs)])
     second = docs.read_text(encoding="utf-8")
     assert second == before + first[start:stop] + after
+
+
+# --- bench/tolerance.py and bench/study.py: the solver versions' convergence study and timing --
+def _load_bench(name: str):
+    import importlib.util
+    path = Path(__file__).resolve().parent.parent / "bench" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow     # a reference ride at rtol 1e-10 on 20 seeds, and 7 tolerances
+def test_the_tolerance_bench_chooses_by_its_rule_and_keeps_the_docs_prose(tmp_path, monkeypatch, capsys):
+    bench = _load_bench("tolerance")
+    docs = tmp_path / "tolerance.md"
+    docs.write_text("# Prose above\n\n" + bench.BEGIN + "stale\n" + bench.END + "\nprose below\n")
+    monkeypatch.setattr(sys, "argv", ["tolerance.py", "--designs", "default", "--markdown", str(docs)])
+    results, summaries, choice = bench.main()
+    text = docs.read_text()
+    assert text.startswith("# Prose above\n\n" + bench.BEGIN) and text.endswith(bench.END + "\nprose below\n")
+    assert "stale" not in text and "| default | reference |" in text
+    assert all(f"| {bench.label(s)} |" in text for s in (bench.BASELINE, *bench.CANDIDATES))
+    # The chosen tolerance meets the rule and every looser one breaks it.
+    def meets(s):
+        return bench.loses_nothing(results[s], summaries[s], results[bench.BASELINE], summaries[bench.BASELINE])
+    assert choice is not None and meets(choice)
+    assert not any(meets(s) for s in bench.CANDIDATES if s.rtol > choice.rtol)
+    assert f"Version 2's default: rtol {choice.rtol:g}" in capsys.readouterr().out
+
+
+@pytest.mark.slow     # two small studies and a report
+def test_the_study_bench_times_both_versions(tmp_path):
+    bench = _load_bench("study")
+    results = {v: bench.run_study(tmp_path / f"v{v}", 2, 2, v) for v in (1, 2)}
+    for version, result in results.items():
+        assert result["settings"].solver.version == version and result["calls"] == 21 * 2
+        assert 0 < result["simulated"] <= result["calls"] and result["wall"] > 0
+        assert bench.attempts_per_ride(result, sample=3) > 100
+    assert bench.report_seconds(results[2]["directory"]) > 0
+    assert (results[2]["directory"] / "reports" / "table1.csv").is_file()
