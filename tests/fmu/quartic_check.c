@@ -148,6 +148,15 @@ static int checked_crossings(const QuarticPiece *piece, Zone zone, double value_
     return count;
 }
 
+/* A random quartic (coefficients of either scale) on a random piece of [0, 1]. */
+static void random_case(Quartic *p, double *a, double *b, QuarticPiece *piece)
+{
+    random_quartic(p, uniform(0.0, 1.0) < 0.5 ? 1.0 : 50.0);
+    random_piece(a, b);
+    quartic_piece(p, *a, *b, piece);
+}
+
+
 /* Random quartics and edges against the dense sampling: equal counts and each crossing in
  * its cell wherever no extremum comes within 1e-7 of the edge (there a sampling misses a
  * tangency or two crossings in a cell: only the parity is checked). */
@@ -156,11 +165,9 @@ static void random_against_sampling(int trials)
     long cases = 0, ambiguous = 0, crossings = 0, failed_before = failures;
     for (int trial = 0; trial < trials; trial++) {
         Quartic p;
-        random_quartic(&p, uniform(0.0, 1.0) < 0.5 ? 1.0 : 50.0);
         double a, b;
-        random_piece(&a, &b);
         QuarticPiece piece;
-        quartic_piece(&p, a, b, &piece);
+        random_case(&p, &a, &b, &piece);
         const double value_a = quartic_value(&p, a), value_b = quartic_value(&p, b);
         /* an edge the piece reaches (a value inside it), one at an end, or anywhere near */
         const double pick = uniform(0.0, 1.0);
@@ -398,11 +405,9 @@ static void minima(int trials)
     double worst = 0.0;
     for (int trial = 0; trial < trials; trial++) {
         Quartic p;
-        random_quartic(&p, uniform(0.0, 1.0) < 0.5 ? 1.0 : 50.0);
         double a, b;
-        random_piece(&a, &b);
         QuarticPiece piece;
-        quartic_piece(&p, a, b, &piece);
+        random_case(&p, &a, &b, &piece);
         const double truth = sampled_minimum(&p, a, b);
         const double found = quartic_minimum(&piece, INFINITY);
         const double tolerance = 1e-11 * greater(1.0, fabs(truth));
