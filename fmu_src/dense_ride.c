@@ -75,8 +75,9 @@ static void ground_span(Simulation *sim, double t, double h, TerrainSpan *span)
 }
 
 /* The tire piece by piece of the ground, each piece's x2 a quartic in theta. */
-static void tire_pieces(Simulation *sim, const Dopri5Step *step, const double y2[5], double x2_end)
+static void tire_pieces(Simulation *sim, const Dopri5Step *step, const Quartic *wheel, double x2_end)
 {
+    const double *y2 = wheel->c;
     const double t = step->t, h = step->h, thickness = sim->p.tire_thickness;
     for (double theta_a = 0.0, time = t; theta_a < 1.0;) {
         double slope, piece_end;
@@ -95,11 +96,9 @@ static void tire_pieces(Simulation *sim, const Dopri5Step *step, const double y2
 /* The tire over the step: piece by piece where it may cross an edge or go lower than ever,
  * else at once (most steps). x2's range is bounded through the wheel's height above the
  * ground's chord, a quartic in theta, and the ground's departures from the chord. */
-static void tire_step(Simulation *sim, const Dopri5Step *step, double x2_end)
+static void tire_step(Simulation *sim, const Dopri5Step *step, const Quartic *wheel, double x2_end)
 {
-    const double h = step->h, thickness = sim->p.tire_thickness;
-    double y2[5];
-    dopri5_step_polynomial(step, STATE_Y2, y2);
+    const double h = step->h, thickness = sim->p.tire_thickness, *y2 = wheel->c;
     TerrainSpan ground;
     ground_span(sim, step->t, h, &ground);
     const Quartic above_chord = {{y2[0] - ground.start, y2[1] - (ground.end - ground.start), y2[2], y2[3], y2[4]}};
@@ -107,13 +106,12 @@ static void tire_step(Simulation *sim, const Dopri5Step *step, double x2_end)
     quartic_range(&above_chord, &low, &high);
     if (!ride_events_tire_clear(&sim->events, (low - ground.above) / thickness, (high - ground.below) / thickness,
                                 x2_end)) {
-        tire_pieces(sim, step, y2, x2_end);
+        tire_pieces(sim, step, wheel, x2_end);
         return;
     }
     if (ride_events_tire_clear_step(&sim->events, h, x2_end)) {
         /* airborne: x2 - 1 > 0 throughout, whose integral is >= 0 but for rounding */
-        const double height = h * quartic_integral(&(Quartic){{y2[0], y2[1], y2[2], y2[3], y2[4]}}, 0.0, 1.0)
-                            - ground.integral;
+        const double height = h * quartic_integral(wheel, 0.0, 1.0) - ground.integral;
         sim->int_gap += greater(0.0, height / thickness - h);
     }
 }
@@ -124,17 +122,18 @@ static void account_step(void *context, const Dopri5Step *step)
     Simulation *sim = context;
     const Parameters *p = &sim->p;
     const double t = step->t, h = step->h;
-    double y1[5], y2[5], x1_end, x2_end;
+    double x1_end, x2_end;
     const double ground_end = sim->rhs_time == t + h ? sim->rhs_ground : simulation_ground(sim, t + h, NULL);
     model_displacements(p, step->y_end, ground_end, &x1_end, &x2_end);
 
-    dopri5_step_polynomial(step, STATE_Y1, y1);
-    dopri5_step_polynomial(step, STATE_Y2, y2);
+    Quartic frame, wheel;     /* y1 and y2 along the step */
+    dopri5_step_polynomial(step, STATE_Y1, frame.c);
+    dopri5_step_polynomial(step, STATE_Y2, wheel.c);
     /* x1 = ((y1 - y2) - L) / travel */
-    Quartic x1 = {{((y1[0] - y2[0]) - p->spring_length) / p->travel}};
-    for (int k = 1; k < 5; k++) x1.c[k] = (y1[k] - y2[k]) / p->travel;
+    Quartic x1 = {{((frame.c[0] - wheel.c[0]) - p->spring_length) / p->travel}};
+    for (int k = 1; k < 5; k++) x1.c[k] = (frame.c[k] - wheel.c[k]) / p->travel;
     ride_events_suspension_step(&sim->events, h, &x1, x1_end);
-    tire_step(sim, step, x2_end);
+    tire_step(sim, step, &wheel, x2_end);
     sim->int_a1_sq += a1_sq_integral(step);
     ride_events_end_step(&sim->events, t + h);
 }
