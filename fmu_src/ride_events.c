@@ -116,9 +116,7 @@ void ride_events_suspension_step(RideEvents *ev, double h, const Quartic *x1, do
         return;
     }
     ev->bottom_time += time_inside(&piece, BOTTOM, ev->x1, x1_end, h, &ev->bottom_outs);
-    long top_outs = 0;
-    time_inside(&piece, TOP, ev->x1, x1_end, h, &top_outs);
-    ev->top_outs += top_outs;
+    time_inside(&piece, TOP, ev->x1, x1_end, h, &ev->top_outs);     /* top-outs are counted, not timed */
     ev->min_x1 = lesser(quartic_minimum(&piece, ev->min_x1), x1_end);
     ev->x1 = x1_end;
 }
