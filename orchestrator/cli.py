@@ -263,12 +263,12 @@ def _executor(study, scheduler: str, workers):
     return tasks.make_pool(study.settings, study.terrain_dir, fmu, workers)
 
 
-def _report(directory: Path, quiet: bool = False) -> int:
+def _report(directory: Path, quiet: bool = False, workers: int | None = None) -> int:
     from . import reports
     started = time.perf_counter()
     if not quiet:
         print(f"writing the reports of {directory} ...", file=sys.stderr, flush=True)
-    paths = reports.write_reports(directory)
+    paths = reports.write_reports(directory, workers=workers)
     if not quiet:
         print(f"reports written in {time.perf_counter() - started:.1f} s", file=sys.stderr)
     table = Path(directory) / "reports" / "table1.md"
@@ -279,7 +279,19 @@ def _report(directory: Path, quiet: bool = False) -> int:
 
 
 def command_report(args) -> int:
-    return _report(Path(args.study), quiet=True)      # the command is the writing: no line about it
+    # The command is the writing: no line about it.
+    return _report(Path(args.study), quiet=True, workers=args.workers)
+
+
+def report_workers(text: str) -> int:
+    """report --workers: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
+    return value
 
 
 def command_compare(args) -> int:
@@ -406,6 +418,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     rep = commands.add_parser("report", help="regenerate a study's tables and figures from its CSVs")
     rep.add_argument("study", help="the study folder, e.g. results/paper")
+    rep.add_argument("--workers", type=report_workers,
+                     help="processes drawing the figures side by side (default: one per core; 1 draws "
+                          "them one after another in this process); the files are the same")
     rep.set_defaults(handler=command_report)
 
     cmp_ = commands.add_parser("compare", help="tunings from saved results side by side")

@@ -5,6 +5,7 @@
 - figures: convergence, final scores, data profiles and the best designs' run figures;
 - profiles: data profiles (Moré & Wild 2009) of the runs' best score so far against calls;
 - formatting: how weightings, optimizers and scores are named and printed;
+- drawing: where the figures are drawn, one after another or side by side on worker processes;
 - writer: write_reports, which writes all of them into ``<study>/reports/``.
 """
 from ..study.results import EVALUATION_COLUMNS, RUN_COLUMNS

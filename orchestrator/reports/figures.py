@@ -19,6 +19,7 @@ from ..analysis import telemetry
 from ..physics import implied_k1
 from ..study.results import best_tag, read_best_static
 from . import run_figures, style
+from .drawing import INLINE
 from .telemetry_sheet import write_sheet
 from .formatting import display_name, weighting_label, weighting_text
 from .statistics import quantile
@@ -53,32 +54,35 @@ def convergence_histories(study: StudyResults, weighting) -> dict[str, tuple[np.
     return histories
 
 
-def convergence_figures(study: StudyResults, out: Path) -> list[tuple[str, Path]]:
-    """convergence_w{w_gf}-{w_rc}.png of each weighting, with the weighting's text."""
+def convergence_figures(study: StudyResults, out: Path, drawer=INLINE) -> list[tuple[str, Path]]:
+    """convergence_w{w_gf}-{w_rc}.png of each weighting, with the weighting's text; each
+    weighting's curves are computed here, the figure drawn by ``drawer`` (reports/drawing.py)."""
     figures = []
     for w in study.weightings:
         path = out / f"convergence_{weighting_label(*w)}.png"
         title = f"{study.name}: convergence, weights [GF, RC] = {weighting_text(*w)}"
-        figures.append((weighting_text(*w), plot_convergence(convergence_histories(study, w),
-                                                                   path, title)))
+        drawer.submit(plot_convergence, convergence_histories(study, w), path, title)
+        figures.append((weighting_text(*w), path))
     return figures
 
 
-def final_scores_figure(study: StudyResults, t1: Table1, out: Path) -> Path:
+def final_scores_figure(study: StudyResults, t1: Table1, out: Path, drawer=INLINE) -> Path:
     """final_scores.png: Table 1's score of every optimizer for every weighting."""
     final = t1.frame.set_index("optimizer")[[f"{weighting_label(*w)}_score" for w in study.weightings]]
     final.index = [display_name(o) for o in final.index]
     final.columns = [weighting_text(*w) for w in study.weightings]
-    return plot_final_scores(
-        final, out / "final_scores.png",
-        f"{study.name}: best score per optimizer" + (" (median over trials)" if t1.trials else ""))
+    path = out / "final_scores.png"
+    drawer.submit(plot_final_scores, final, path,
+                  f"{study.name}: best score per optimizer" + (" (median over trials)" if t1.trials else ""))
+    return path
 
 
 def trace_figures(study: StudyResults, best: pd.DataFrame, out: Path,
-                  notes: list[str]) -> list[tuple[str, list[Path]]]:
+                  notes: list[str], drawer=INLINE) -> list[tuple[str, list[Path]]]:
     """The ride figures and the telemetry sheet of each weighting's best design (a row of
     Table 2) from the traces the study recorded, with what they show; what could not be drawn
-    is added to notes. The sheets go to <study>/telemetry/best_w<w_gf>-<w_rc>/."""
+    is added to notes. The sheets go to <study>/telemetry/best_w<w_gf>-<w_rc>/. Each trace is
+    read once, here; its figures and the sheet are drawn by ``drawer``."""
     constants = dataclasses.asdict(study.problem.settings.model)
     traces_dir = study.directory / "traces"
     figures = []
@@ -97,10 +101,10 @@ def trace_figures(study: StudyResults, best: pd.DataFrame, out: Path,
         traces = {path: _read_trace(path, row, params, constants, notes) for path in files}
         for path, trace in traces.items():
             if trace is not None:
-                figures.append(_best_design_figures(path, trace, row, tag, params, out))
+                figures.append(_best_design_figures(path, trace, row, tag, params, out, drawer))
         drawn = [t for t in traces.values() if t is not None and len(t) > 1]
         if drawn:
-            _telemetry_sheet(study, drawn, x, weights, files, tag)
+            _telemetry_sheet(study, drawn, x, weights, files, tag, drawer)
     return figures
 
 
@@ -121,28 +125,45 @@ def _read_trace(path: Path, row: pd.Series, params: dict, constants: dict, notes
 
 
 def _best_design_figures(path: Path, trace: pd.DataFrame, row: pd.Series, tag: str, params: dict,
-                         out: Path) -> tuple[str, list[Path]]:
+                         out: Path, drawer=INLINE) -> tuple[str, list[Path]]:
     text, seed = row["weighting"], path.stem.rsplit("_seed", 1)[-1]
     title = f"Best {text} ({display_name(row['optimizer'])}, {row['run_id']}), seed {seed}"
-    return f"{text}, seed {seed}", run_figures.plot_run(trace, params, out, f"{tag}_seed{seed}", title)
+    return f"{text}, seed {seed}", run_figures.plot_run(trace, params, out, f"{tag}_seed{seed}", title,
+                                                        drawer=drawer)
 
 
-def _telemetry_sheet(study: StudyResults, traces: list[pd.DataFrame], x, weights, files, tag: str) -> list[Path]:
-    """The telemetry sheet of a best over its traces, with the sag the study recorded beside them."""
+def _telemetry_sheet(study: StudyResults, traces: list[pd.DataFrame], x, weights, files, tag: str,
+                     drawer=INLINE) -> Path:
+    """The telemetry sheet of a best over its traces, with the sag the study recorded beside
+    them, into <study>/telemetry/<tag>/ (the folder returned)."""
     static = read_best_static(study.directory / "traces", weights)
     seeds = ", ".join(path.stem.rsplit("_seed", 1)[-1] for path in files)
-    sheet = telemetry.analyse(traces, x, study.problem.settings.model, f"{study.name} {tag}, seed {seeds}",
-                              sag_percent=limits.sag_percent(static) if static else None)
-    return write_sheet(sheet, study.directory / "telemetry" / tag)
+    directory = study.directory / "telemetry" / tag
+    drawer.submit(telemetry_sheet, traces, list(x), study.problem.settings.model,
+                  f"{study.name} {tag}, seed {seeds}", limits.sag_percent(static) if static else None,
+                  directory)
+    return directory
 
 
-def pareto_figure(study: StudyResults, front: pd.DataFrame, t2: pd.DataFrame, path: Path) -> Path:
+def telemetry_sheet(traces: list[pd.DataFrame], x, model, label: str, sag_percent: float | None,
+                    directory: Path) -> list[Path]:
+    """A design's telemetry over its traces: its tables and sheet (telemetry.csv,
+    telemetry_summary.csv, telemetry.png) in directory."""
+    sheet = telemetry.analyse(traces, x, model, label, sag_percent=sag_percent)
+    return write_sheet(sheet, directory)
+
+
+def pareto_figure(study: StudyResults, front: pd.DataFrame, t2: pd.DataFrame, path: Path,
+                  drawer=INLINE) -> Path:
     """pareto.png: every evaluated point, the plausible front and each weighting's best."""
     from .pareto import distinct_points
     bests = t2[np.isfinite(t2["score"].astype(float))].assign(
         label=lambda t: t["weighting"] + " " + t["optimizer"].map(display_name))
-    return plot_pareto(distinct_points(study.evaluations), front, bests, path,
-                             f"{study.name}: ground following against ride comfort")
+    columns = ["ground_following", "ride_comfort", "plausible", "penalty"]
+    points = distinct_points(study.evaluations)
+    drawer.submit(plot_pareto, points[[c for c in columns if c in points]], front, bests, path,
+                  f"{study.name}: ground following against ride comfort")
+    return path
 
 
 def profile_styles(profiles: pd.DataFrame) -> dict[str, dict]:
@@ -211,11 +232,13 @@ def data_profiles_figure(profiles: pd.DataFrame, path: Path, title: str,
     return style.save(fig, path)
 
 
-def data_profiles_figure_of_study(study: StudyResults, profiles: pd.DataFrame, out: Path) -> Path:
+def data_profiles_figure_of_study(study: StudyResults, profiles: pd.DataFrame, out: Path,
+                                  drawer=INLINE) -> Path:
     """data_profiles.png of a study."""
-    return data_profiles_figure(
-        profiles, out / "data_profiles.png",
-        f"{study.name}: data profiles, fraction of trials within tau of the best score found")
+    path = out / "data_profiles.png"
+    drawer.submit(data_profiles_figure, profiles, path,
+                  f"{study.name}: data profiles, fraction of trials within tau of the best score found")
+    return path
 
 
 # --------------------------------------------------------------------------- drawing

@@ -32,6 +32,7 @@ from matplotlib.ticker import FuncFormatter
 
 from ..physics import damping_curve
 from . import style
+from .drawing import INLINE
 
 __all__ = ["plot_damping", "plot_positions", "plot_run",
            "plot_travel", "positions_figure", "travel_figure"]
@@ -378,21 +379,20 @@ def plot_damping(trace: pd.DataFrame, params: Mapping[str, float], path: str | P
 # --------------------------------------------------------------------------- one run
 
 def plot_run(trace: pd.DataFrame, params: Mapping[str, float], directory: str | Path,
-             stem: str, title: str | None = None) -> list[Path]:
+             stem: str, title: str | None = None, drawer=INLINE) -> list[Path]:
     """Write the three run figures as ``{stem}_positions.png``, ``{stem}_travel.png`` and
     ``{stem}_damping.png`` in ``directory`` (created if missing). ``title``, if given,
-    prefixes each figure's own title."""
+    prefixes each figure's own title. ``drawer`` draws them (reports/drawing.py; by default
+    now, in this process)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
 
     def titled(default: str) -> str | None:
         return None if title is None else f"{title}: {default}"
 
-    return [
-        plot_positions(trace, directory / f"{stem}_positions.png",
-                       titled("ground, wheel and frame position")),
-        plot_travel(trace, float(params["k1"]), float(params["k2"]),
-                    directory / f"{stem}_travel.png", titled("suspension travel and tire displacement")),
-        plot_damping(trace, params, directory / f"{stem}_damping.png",
-                     titled("net suspension rate and damping")),
-    ]
+    paths = [directory / f"{stem}_{kind}.png" for kind in ("positions", "travel", "damping")]
+    drawer.submit(plot_positions, trace, paths[0], titled("ground, wheel and frame position"))
+    drawer.submit(plot_travel, trace, float(params["k1"]), float(params["k2"]), paths[1],
+                  titled("suspension travel and tire displacement"))
+    drawer.submit(plot_damping, trace, dict(params), paths[2], titled("net suspension rate and damping"))
+    return paths

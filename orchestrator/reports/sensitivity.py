@@ -23,6 +23,7 @@ from ..files import read_csv_exact
 from ..problem import weighting_text
 from ..study import sensitivity
 from . import style
+from .drawing import INLINE
 from .formatting import markdown_table
 
 WINDOW_COLOUR = "#a1d99b"
@@ -184,11 +185,16 @@ def _legend_handles() -> list:
             Patch(color=FAILED_COLOUR, alpha=0.25, label="failed (x)")]
 
 
-def write_figures(paths, notes: list[str] | None = None) -> list[tuple[tuple[float, float], pd.DataFrame, Path]]:
+def write_figures(paths, notes: list[str] | None = None,
+                  drawer=INLINE) -> list[tuple[tuple[float, float], pd.DataFrame, Path]]:
     """sensitivity_<weighting>.png beside each sensitivity CSV (of a folder, or those given),
-    drawn from the CSV alone: (weights, table, png)."""
-    return [(weights, table, figure(table, path.with_suffix(".png")))
-            for weights, table, path in tables_in(paths, notes)]
+    drawn from the CSV alone (by ``drawer``, reports/drawing.py): (weights, table, png)."""
+    written = []
+    for weights, table, path in tables_in(paths, notes):
+        png = path.with_suffix(".png")
+        drawer.submit(figure, table, png)
+        written.append((weights, table, png))
+    return written
 
 
 def write_sweeps(tables: dict, out_dir: str | Path) -> list[tuple[tuple[float, float], pd.DataFrame, Path]]:

@@ -44,18 +44,24 @@ from .formatting import bullets, display_name, markdown_table, score_text, weigh
 from ..study.reading import StudyResults, config_value, load_study, unmoved_runs
 from .pareto import pareto_front
 from .profiles import TAUS, study_profiles
-from . import reweighted, sensitivity
+from . import drawing, reweighted, sensitivity
 from .tables import Table1, table1, table2, table2_markdown
 
 
-def write_reports(study_dir, rank_method: str = "dense") -> list[Path]:
+def write_reports(study_dir, rank_method: str = "dense", workers: int | None = None) -> list[Path]:
     """Regenerate every report of the study in ``study_dir/reports/``; returns the paths
-    written. Raises NotAStudyError when ``study_dir`` has no evaluations.csv."""
+    written. Raises NotAStudyError when ``study_dir`` has no evaluations.csv.
+
+    The tables, notes and summary are made in this process; the figures are drawn side by
+    side on ``workers`` processes (default: one per core; 1 draws them here, one after
+    another). Either way the same files are written, the CSV and Markdown byte for byte
+    (reports/drawing.py)."""
+    drawer = drawing.drawer(workers)          # a bad count is an error before anything is read
     study = load_study(study_dir)
     out = study.directory / "reports"
     out.mkdir(parents=True, exist_ok=True)
     with naming(out):        # pandas' and matplotlib's failed writes name no file
-        return _write_all(study, out, rank_method)
+        return _write_all(study, out, rank_method, drawer)
 
 
 def _write(path: Path, text: str) -> Path:
@@ -63,7 +69,7 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def _write_all(study: StudyResults, out: Path, rank_method: str) -> list[Path]:
+def _write_all(study: StudyResults, out: Path, rank_method: str, drawer) -> list[Path]:
     if study.bests.empty:
         text = (f"# Study `{study.name}`\n\nNo objective call recorded yet: evaluations.csv is empty. "
                 "Run the study ('python -m orchestrator run') and report again.\n")
@@ -76,18 +82,23 @@ def _write_all(study: StudyResults, out: Path, rank_method: str) -> list[Path]:
     t2_md = table2_markdown(t2)
     written += [out / "table2.csv",
                 _write(out / "table2.md", f"# {study.name}: Table 2: best design points\n\n{t2_md}")]
-    convergence = convergence_figures(study, out)
-    final_path = final_scores_figure(study, t1, out)
-    traces = trace_figures(study, t2, out, notes)
-    written += [p for _, p in convergence] + [final_path] + [p for _, paths in traces for p in paths]
-    front = _write_pareto(study, t2, out, notes)
-    written += front
-    profiles = _write_profiles(study, t1, out, notes)
-    written += profiles
-    best_per_weighting = _write_reweighted(study, out, notes)
-    written += [out / "reweighted.csv"] if best_per_weighting else []
-    sweeps = sensitivity.write_figures(out, notes)
-    written += [png for _, _, png in sweeps]
+    # Each figure goes to the drawer as soon as its data are ready, in the order they were
+    # always drawn (so that of two failing figures the same one is reported); the drawer
+    # raises the first failure when waited for.
+    with drawer:
+        convergence = convergence_figures(study, out, drawer)
+        final_path = final_scores_figure(study, t1, out, drawer)
+        traces = trace_figures(study, t2, out, notes, drawer)
+        written += [p for _, p in convergence] + [final_path] + [p for _, paths in traces for p in paths]
+        front = _write_pareto(study, t2, out, notes, drawer)
+        written += front
+        profiles = _write_profiles(study, t1, out, notes, drawer)
+        written += profiles
+        best_per_weighting = _write_reweighted(study, out, notes)
+        written += [out / "reweighted.csv"] if best_per_weighting else []
+        sweeps = sensitivity.write_figures(out, notes, drawer)
+        written += [png for _, _, png in sweeps]
+        drawer.wait()
     written.append(_write(out / "summary.md", _summary(study, t1, t2, t2_md, convergence, final_path,
                                                       traces, front, profiles, notes, best_per_weighting,
                                                       sweeps)))
@@ -106,7 +117,7 @@ def _write_reweighted(study: StudyResults, out: Path, notes: list[str]) -> list[
     return lines or ["- Each weighting's own runs found the best of all the study's points under it."]
 
 
-def _write_profiles(study: StudyResults, t1: Table1, out: Path, notes: list[str]) -> list[Path]:
+def _write_profiles(study: StudyResults, t1: Table1, out: Path, notes: list[str], drawer) -> list[Path]:
     """data_profiles.csv and data_profiles.png, when some cell has several trials."""
     if not t1.trials:
         return []
@@ -114,10 +125,10 @@ def _write_profiles(study: StudyResults, t1: Table1, out: Path, notes: list[str]
     if profiles.empty:
         return []
     profiles.to_csv(out / "data_profiles.csv", index=False)
-    return [out / "data_profiles.csv", data_profiles_figure_of_study(study, profiles, out)]
+    return [out / "data_profiles.csv", data_profiles_figure_of_study(study, profiles, out, drawer)]
 
 
-def _write_pareto(study: StudyResults, t2: pd.DataFrame, out: Path, notes: list[str]) -> list[Path]:
+def _write_pareto(study: StudyResults, t2: pd.DataFrame, out: Path, notes: list[str], drawer) -> list[Path]:
     """pareto.csv and pareto.png, when the study says which points are plausible."""
     if not study.judged:
         return []
@@ -125,7 +136,7 @@ def _write_pareto(study: StudyResults, t2: pd.DataFrame, out: Path, notes: list[
     front.to_csv(out / "pareto.csv", index=False)
     if front.empty:
         notes.append("no evaluated point is plausible: pareto.csv is empty")
-    return [out / "pareto.csv", pareto_figure(study, front, t2, out / "pareto.png")]
+    return [out / "pareto.csv", pareto_figure(study, front, t2, out / "pareto.png", drawer)]
 
 
 def _write_table1(study: StudyResults, t1: Table1, out: Path) -> list[Path]:
