@@ -82,10 +82,13 @@ def _write_all(study: StudyResults, out: Path, rank_method: str, drawer) -> list
     t2_md = table2_markdown(t2)
     written += [out / "table2.csv",
                 _write(out / "table2.md", f"# {study.name}: Table 2: best design points\n\n{t2_md}")]
-    # Each figure goes to the drawer as soon as its data are ready, in the order they were
-    # always drawn (so that of two failing figures the same one is reported); the drawer
-    # raises the first failure when waited for.
+    # Each figure goes to the drawer as soon as its data are ready, the sweeps' first (the
+    # costliest figures: drawn last, one would keep a worker busy after the others are done);
+    # the drawer raises the first failure, in the order submitted, when waited for. The sweeps'
+    # notes still come last.
+    sweep_notes = []
     with drawer:
+        sweeps = sensitivity.write_figures(out, sweep_notes, drawer)
         convergence = convergence_figures(study, out, drawer)
         final_path = final_scores_figure(study, t1, out, drawer)
         traces = trace_figures(study, t2, out, notes, drawer)
@@ -96,8 +99,8 @@ def _write_all(study: StudyResults, out: Path, rank_method: str, drawer) -> list
         written += profiles
         best_per_weighting = _write_reweighted(study, out, notes)
         written += [out / "reweighted.csv"] if best_per_weighting else []
-        sweeps = sensitivity.write_figures(out, notes, drawer)
         written += [png for _, _, png in sweeps]
+        notes += sweep_notes
         drawer.wait()
     written.append(_write(out / "summary.md", _summary(study, t1, t2, t2_md, convergence, final_path,
                                                       traces, front, profiles, notes, best_per_weighting,
