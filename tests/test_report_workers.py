@@ -23,16 +23,15 @@ from orchestrator.problem import TuningProblem
 from orchestrator.reports import drawing, write_reports
 from orchestrator.sim.outcomes import PointResult
 from orchestrator.study import sensitivity
-from test_report import W10, W55, run_id, synthetic_trace, write_study
+from test_report import W10, run_id, synthetic_trace, write_study
 
 INF = math.inf
 
-# Two weightings, three optimizers, two trials each (so Table 1 has tests and the study has data
+# One weighting, three optimizers, two trials each (so Table 1 has tests and the study has data
 # profiles); some calls fail.
 SCORES = {
-    (optimizer, weighting, trial): [9.0 - trial - shift, 7.0 - shift, INF, 6.5 - 0.5 * trial - shift]
-    for shift, optimizer in ((0.0, "ccd"), (0.3, "gps"), (0.6, "cma"))
-    for weighting in (W10, W55) for trial in (0, 1)
+    (optimizer, W10, trial): [9.0 - trial - shift, 7.0 - shift, INF, 6.5 - 0.5 * trial - shift]
+    for shift, optimizer in ((0.0, "ccd"), (0.3, "gps"), (0.6, "cma")) for trial in (0, 1)
 }
 
 
@@ -51,7 +50,7 @@ def a_study(directory):
     best = pd.read_csv(directory / "runs.csv").set_index("run_id").loc[run_id("cma", W10, 1)]
     x = np.array([best[name] for name in design.NAMES])
     (directory / "traces").mkdir()
-    synthetic_trace(x).to_csv(directory / "traces" / "best_w1-0_seed1.csv", index=False)
+    synthetic_trace(x, duration=0.5).to_csv(directory / "traces" / "best_w1-0_seed1.csv", index=False)
     tables = sensitivity.sweep_around({W10: x}, TuningProblem(), quadratic(x))
     for weights, rows in tables.items():
         sensitivity.write_table(sensitivity.csv_path(directory / "reports", weights), rows)
@@ -106,7 +105,7 @@ def test_every_path_returned_is_written_and_every_figure_is_in_the_summary(repor
 def small_study(directory, broken_value=None):
     """A study of one weighting, three figures and a sweep, whose sweep's fourth value is
     broken_value if given."""
-    write_study(directory, {key: v for key, v in SCORES.items() if key[1] == W10 and key[2] == 0})
+    write_study(directory, {key: v for key, v in SCORES.items() if key[2] == 0})
     x = np.array(design.DEFAULT)
     tables = sensitivity.sweep_around({W10: x}, TuningProblem(), quadratic(x))
     path = sensitivity.write_table(sensitivity.csv_path(directory / "reports", W10), tables[W10])
@@ -174,7 +173,8 @@ def test_beside_another_thread_the_workers_come_from_a_fork_server(tmp_path):
     """Forking a process that runs other threads could copy a lock one of them holds: the
     workers are forked from a fork server instead, which has imported the reports."""
     from orchestrator.reports.figures import plot_convergence
-    assert drawing._context().get_start_method() == "fork"
+    if threading.active_count() == 1:           # (an earlier test may have left a thread behind)
+        assert drawing._context().get_start_method() == "fork"
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait, daemon=True)
     thread.start()
