@@ -1,7 +1,8 @@
 /*
  * The scoring loop without the FMI layer: the same model, integrator and terrain code as
  * the FMU, called directly from C. It is the speed limit the FMU driver is measured against.
- * Usage: c_loop RTOL POINTS DURATION TABLE... ; prints "seconds_per_point mean_gf mean_rc steps".
+ * Usage: c_loop RTOL SOLVER_VERSION POINTS DURATION TABLE... ; prints "seconds_per_point mean_gf
+ * mean_rc steps".
  */
 #define _POSIX_C_SOURCE 199309L  /* clock_gettime */
 #include <math.h>
@@ -20,16 +21,16 @@ static double now(void)
 
 int main(int argc, char **argv)
 {
-    if (argc < 5) {
-        fprintf(stderr, "usage: %s RTOL POINTS DURATION TABLE...\n", argv[0]);
+    if (argc < 6) {
+        fprintf(stderr, "usage: %s RTOL SOLVER_VERSION POINTS DURATION TABLE...\n", argv[0]);
         return 2;
     }
-    const double rtol = atof(argv[1]), duration = atof(argv[3]);
-    const int points = atoi(argv[2]), n_tables = argc - 4;
+    const double rtol = atof(argv[1]), duration = atof(argv[4]);
+    const int version = atoi(argv[2]), points = atoi(argv[3]), n_tables = argc - 5;
     TerrainTable *tables = calloc(n_tables, sizeof *tables);
     char message[1024];
     for (int i = 0; i < n_tables; i++) {
-        if (terrain_table_load(&tables[i], argv[4 + i], calloc, free, NULL, message, sizeof message)) {
+        if (terrain_table_load(&tables[i], argv[5 + i], calloc, free, NULL, message, sizeof message)) {
             fprintf(stderr, "%s\n", message);
             return 1;
         }
@@ -43,6 +44,7 @@ int main(int argc, char **argv)
         for (int i = 0; i < n_tables; i++) {
             Simulation sim = {0};
             parameters_set_defaults(&sim.p);  /* the paper's default design */
+            sim.p.solver_version = version;
             sim.rtol = rtol;
             sim.table = &tables[i];
             if (simulation_start(&sim, 0.0) || simulation_advance(&sim, duration) != DOPRI5_OK) {
