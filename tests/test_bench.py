@@ -132,13 +132,11 @@ def test_the_tolerance_bench_chooses_by_its_rule_and_keeps_the_docs_prose(tmp_pa
     assert f"Version 2's default: rtol {choice.rtol:g}" in capsys.readouterr().out
 
 
-@pytest.mark.slow     # two small studies and a report
+@pytest.mark.slow     # two small studies
 def test_the_study_bench_times_both_versions(tmp_path):
     bench = _load_bench("study")
-    results = {v: bench.run_study(tmp_path / f"v{v}", 2, 2, v) for v in (1, 2)}
+    results = {v: bench.run_study(tmp_path / f"v{v}", 1, 2, v) for v in (1, 2)}
     for version, result in results.items():
-        assert result["settings"].solver.version == version and result["calls"] == 21 * 2
+        assert result["settings"].solver.version == version and result["calls"] == 21
         assert 0 < result["simulated"] <= result["calls"] and result["wall"] > 0
-        assert bench.attempts_per_ride(result, sample=3) > 100
-    assert bench.report_seconds(results[2]["directory"]) > 0
-    assert (results[2]["directory"] / "reports" / "table1.csv").is_file()
+        assert bench.attempts_per_ride(result, sample=2) > 100

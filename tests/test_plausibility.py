@@ -34,14 +34,23 @@ def paper(fmu_path, terrain_dir):
     evaluator.close()
 
 
+@pytest.fixture(scope="module")
+def paper_version_1(fmu_path, terrain_dir):
+    """The paper's study as it was scored before solver versions."""
+    evaluator = Evaluator(config.settings_of(config.load(None, {"evaluation.solver": 1})), terrain_dir, fmu_path)
+    yield evaluator
+    evaluator.close()
+
+
 @pytest.mark.slow
-def test_stored_paper_study_rows_score_exactly_as_they_were_saved(paper):
+def test_stored_paper_study_rows_score_exactly_as_they_were_saved(paper_version_1):
     """Rows of a paper study made before plausibility existed (bests, penalized and
-    unphysical points among them): the same objectives, penalty and score, bit for bit."""
+    unphysical points among them): the same objectives, penalty and score, bit for bit,
+    under solver version 1, which scored them."""
     rows = results.read_rows(STORED_PAPER_ROWS, STORED_COLUMNS)
     assert len(rows) == 11 and any(r["penalty"] > 0 for r in rows) and any(r["failed"] for r in rows)
     for row in rows:
-        point = paper.evaluate([row[n] for n in design.NAMES])
+        point = paper_version_1.evaluate([row[n] for n in design.NAMES])
         assert (point.ground_following, point.ride_comfort, point.penalty, point.failed) == \
             (row["ground_following"], row["ride_comfort"], row["penalty"], row["failed"]), row["run_id"]
         assert point.score((row["w_gf"], row["w_rc"])) == row["score"]

@@ -82,8 +82,9 @@ def test_the_default_config_sets_no_speeds():
 
 
 @pytest.mark.slow
-def test_the_default_evaluator_scores_the_stored_paper_rows_exactly(fmu_path, terrain_dir):
-    evaluator = Evaluator(EvaluationSettings(), terrain_dir, fmu_path)
+def test_version_1_scores_the_stored_paper_rows_exactly(fmu_path, terrain_dir):
+    """Rows saved before solver versions: version 1 (what their study rode) scores them bit for bit."""
+    evaluator = Evaluator(EvaluationSettings(solver=SolverSettings(version=1)), terrain_dir, fmu_path)
     try:
         for row in results.read_rows(STORED_PAPER_ROWS, STORED_COLUMNS):
             point = evaluator.evaluate([row[n] for n in design.NAMES])
