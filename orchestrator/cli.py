@@ -219,7 +219,7 @@ def _open_study(args):
         return Study.open(args.resume)
     overrides = {**QUICK, "study.name": _quick_name(args)} if args.quick else {}
     for key, value in (("study.budget", args.budget), ("study.trials", args.trials),
-                       ("study.name", args.name), ("study.output_dir", args.out),
+                       ("study.name", args.name), ("study.output_dir", args.out), ("study.fmu", args.fmu),
                        ("optimizers.hyperparameters", args.hyperparameters)):
         if value is not None:
             overrides[key] = value
@@ -243,7 +243,8 @@ def _run_study(study, args) -> int:
           f"{len(study.settings.seeds)} terrain seeds{' ' + conditions if conditions else ''}, {where}",
           file=sys.stderr)
     started = time.perf_counter()
-    with _executor(study, scheduler, workers) as executor:
+    fmu = args.fmu or s["fmu"] or None
+    with _executor(study, scheduler, workers, fmu) as executor:
         study.execute(executor, progress=_progress(args), run_bars=args.run_bars)
     print(f"finished in {time.perf_counter() - started:.1f} s; results in {study.directory}/", file=sys.stderr)
     if args.no_report:
@@ -252,10 +253,9 @@ def _run_study(study, args) -> int:
     return _report(study.directory, quiet=args.no_progress)
 
 
-def _executor(study, scheduler: str, workers):
+def _executor(study, scheduler: str, workers, fmu: str | None):
     """The local guarded pool, or a Dask cluster: the study cannot tell them apart."""
     from .sim import tasks
-    fmu = study.config["study"]["fmu"] or None
     if scheduler:
         from .sim.cluster import dask_executor, parse_scheduler
         parse_scheduler(scheduler)
@@ -406,6 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--name", help="study name: results go to <output_dir>/<name>/")
     run.add_argument("--out", help="output folder for studies (study.output_dir, default results)")
     run.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    run.add_argument("--fmu", help="FMU to score with, FMI 2.0 or 3.0 Co-Simulation (study.fmu; default: "
+                                   "build/QuarterBike.fmu, built if missing); with --resume, for this run only")
     run.add_argument("--scheduler", help="score on Dask: tcp://HOST:PORT, or local:N for a LocalCluster "
                                          "of N workers (needs `pip install -e '.[dask]'`)")
     run.add_argument("--resume", metavar="DIR", help="continue the killed study in DIR")

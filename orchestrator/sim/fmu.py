@@ -1,11 +1,12 @@
-"""The FMI layer of the orchestrator: load the QuarterBike FMU once per process with
-fmpy and run it fast.
+"""The FMI layer of the orchestrator: load the QuarterBike FMU (FMI 2.0 or 3.0
+Co-Simulation) once per process with fmpy and run it fast.
 
 A ride resets a long-lived instance, sets parameters, and takes a single doStep over the
 whole ride when only the score is needed: the objectives come from the FMU's
 accumulators, so Python does a dozen FMI calls per ride, not one per millisecond.
 Traces (every output at a chosen interval) take one doStep per sample and are only
-recorded when asked for.
+recorded when asked for. Fmi2Calls and Fmi3Calls are the two dialects of the same dozen
+calls; the rides above them cannot tell which FMI version they drive.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime)
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
 from .outcomes import RideOutcome, objectives
 
@@ -44,6 +46,10 @@ INTEGER_ACCUMULATORS = ("n_steps", "n_rejected", *EVENT_INTEGERS)
 
 class FmuNotFound(FileNotFoundError):
     pass
+
+
+class FmuUnsupported(ValueError):
+    """An FMU this layer cannot drive (not FMI 2.0 or 3.0 Co-Simulation)."""
 
 
 FMU_VARIABLE = "QUARTERBIKE_FMU"     # the FMU to use when a command names none
@@ -79,6 +85,10 @@ class QuarterBikeFmu:
         self._scratch = tempfile.TemporaryDirectory(prefix="quarterbike-")
         self.directory = extract(str(self.path), self._scratch.name)
         self.variables = {v.name: v for v in self.description.modelVariables}
+        self.fmi_major = self.description.fmiVersion.split(".")[0]
+        if self.fmi_major not in FMI_CALLS or self.description.coSimulation is None:
+            raise FmuUnsupported(f"FMU '{self.path}' is FMI {self.description.fmiVersion} without "
+                              f"Co-Simulation; the orchestrator drives FMI 2.0 or 3.0 Co-Simulation FMUs")
 
     @functools.lru_cache(maxsize=64)
     def value_references(self, names: tuple[str, ...]) -> ctypes.Array:
@@ -93,27 +103,122 @@ class QuarterBikeFmu:
         return FmuInstance(self, name)
 
 
-class FmuInstance:
-    """One FMI instance reused for many rides (reset between them), with its own log."""
+class Fmi2Calls:
+    """The FMI 2.0 Co-Simulation calls a ride makes, on fmpy's FMU2Slave. Arguments are
+    ctypes arrays built once, so a ride costs a dozen foreign calls and no conversions."""
 
-    def __init__(self, fmu: QuarterBikeFmu, name: str):
-        self.fmu = fmu
-        self.messages: list[str] = []
+    def __init__(self, fmu: "QuarterBikeFmu", name: str, log):
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        # FMI 2.0 messages are printf formats: a literal % comes as %%.
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(
+            lambda environment, instance, status, category, message: log(message.replace(b"%%", b"%")))
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.slave = FMU2Slave(guid=fmu.description.guid, unzipDirectory=fmu.directory,
                                modelIdentifier=fmu.description.coSimulation.modelIdentifier,
                                instanceName=name)
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self.c = self.slave.component
+
+    def reset(self):
+        self.slave.fmi2Reset(self.c)
+
+    def set_reals(self, refs, values):
+        self.slave.fmi2SetReal(self.c, refs, len(refs), values)
+
+    def set_integers(self, refs, values):
+        self.slave.fmi2SetInteger(self.c, refs, len(refs), values)
+
+    def set_strings(self, refs, values):
+        self.slave.fmi2SetString(self.c, refs, len(refs), values)
+
+    def initialize(self, rtol: float):
+        self.slave.fmi2SetupExperiment(self.c, 1, rtol, 0.0, 0, 0.0)
+        self.slave.fmi2EnterInitializationMode(self.c)
+        self.slave.fmi2ExitInitializationMode(self.c)
+
+    def do_step(self, time: float, step: float):
+        self.slave.fmi2DoStep(self.c, time, step, 1)
+
+    def get_reals(self, refs, buffer):
+        self.slave.fmi2GetReal(self.c, refs, len(refs), buffer)
+
+    def get_integers(self, refs, buffer):
+        self.slave.fmi2GetInteger(self.c, refs, len(refs), buffer)
+
+    def last_successful_time(self) -> float:
+        value = ctypes.c_double(0.0)
+        self.slave.fmi2GetRealStatus(self.c, fmi2LastSuccessfulTime, ctypes.byref(value))
+        return value.value
+
+    def free(self):
+        self.slave.freeInstance()
+
+
+class Fmi3Calls:
+    """The same calls in FMI 3.0 Co-Simulation, on fmpy's FMU3Slave. FMI 3.0 has no
+    separate status query: a doStep reports the last time it reached itself."""
+
+    def __init__(self, fmu: "QuarterBikeFmu", name: str, log):
+        self.slave = FMU3Slave(guid=fmu.description.guid, unzipDirectory=fmu.directory,
+                               modelIdentifier=fmu.description.coSimulation.modelIdentifier,
+                               instanceName=name)
+        self.slave.instantiate(logMessage=lambda env, status, category, message: log(message))
+        self.c = self.slave.component
+        self._flags = [fmi3Boolean() for _ in range(3)]    # eventHandlingNeeded, terminate, earlyReturn
+        self._reached = fmi3Float64(0.0)
+
+    def reset(self):
+        self.slave.fmi3Reset(self.c)
+        self._reached.value = 0.0
+
+    def set_reals(self, refs, values):
+        self.slave.fmi3SetFloat64(self.c, refs, len(refs), values, len(values))
+
+    def set_integers(self, refs, values):
+        self.slave.fmi3SetInt32(self.c, refs, len(refs), values, len(values))
+
+    def set_strings(self, refs, values):
+        self.slave.fmi3SetString(self.c, refs, len(refs), values, len(values))
+
+    def initialize(self, rtol: float):
+        self.slave.fmi3EnterInitializationMode(self.c, True, rtol, 0.0, False, 0.0)
+        self.slave.fmi3ExitInitializationMode(self.c)
+
+    def do_step(self, time: float, step: float):
+        self.slave.fmi3DoStep(self.c, time, step, True, *(ctypes.byref(f) for f in self._flags),
+                              ctypes.byref(self._reached))
+
+    def get_reals(self, refs, buffer):
+        self.slave.fmi3GetFloat64(self.c, refs, len(refs), buffer, len(buffer))
+
+    def get_integers(self, refs, buffer):
+        self.slave.fmi3GetInt32(self.c, refs, len(refs), buffer, len(buffer))
+
+    def last_successful_time(self) -> float:
+        return self._reached.value
+
+    def free(self):
+        self.slave.fmi3FreeInstance(self.c)
+
+
+FMI_CALLS = {"2": Fmi2Calls, "3": Fmi3Calls}      # by the major version of fmiVersion
+
+
+class FmuInstance:
+    """One FMI instance reused for many rides (reset between them), with its own log."""
+
+    def __init__(self, fmu: QuarterBikeFmu, name: str):
+        self.fmu = fmu
+        self.messages: list[str] = []
+        self.calls = FMI_CALLS[fmu.fmi_major](fmu, name, self._log)
         self._fresh = True
         self._real_refs = fmu.value_references(REAL_ACCUMULATORS)
         self._integer_refs = fmu.value_references(INTEGER_ACCUMULATORS)
         self._trace_refs = fmu.value_references(TRACE_OUTPUTS)
 
-    def _log(self, environment, name, status, category, message):
-        self.messages.append(message.decode(errors="replace").replace("%%", "%"))
+    def _log(self, message: bytes):
+        self.messages.append(message.decode(errors="replace"))
 
     def ride(self, reals: dict[str, float], integers: dict[str, int], terrain_file: str,
              duration: float, rtol: float, trace_interval: float | None = None) -> RideOutcome:
@@ -124,7 +229,7 @@ class FmuInstance:
         try:
             self._start(reals, integers, terrain_file, rtol)
             if trace_interval is None:
-                self.slave.fmi2DoStep(self.slave.component, 0.0, duration, 1)
+                self.calls.do_step(0.0, duration)
             else:
                 self._record(duration, trace_interval, samples)
             failure = None
@@ -150,53 +255,43 @@ class FmuInstance:
         try:
             self._start(reals, integers, terrain_file, rtol)
             buffer = (ctypes.c_double * len(TRACE_OUTPUTS))()
-            self.slave.fmi2GetReal(self.slave.component, self._trace_refs, len(TRACE_OUTPUTS), buffer)
+            self.calls.get_reals(self._trace_refs, buffer)
         except FMICallException as error:
             raise RuntimeError(self.messages[-1] if self.messages else str(error)) from None
         return dict(zip(TRACE_OUTPUTS, buffer))
 
     def _start(self, reals, integers, terrain_file, rtol):
-        s, c = self.slave, self.slave.component
         if not self._fresh:
-            s.fmi2Reset(c)
+            self.calls.reset()
         self._fresh = False
-        names = list(reals)
-        s.fmi2SetReal(c, self.fmu.value_references(tuple(names)), len(names),
-                      (ctypes.c_double * len(names))(*reals.values()))
-        names = list(integers)
-        s.fmi2SetInteger(c, self.fmu.value_references(tuple(names)), len(names),
-                         (ctypes.c_int * len(names))(*integers.values()))
-        s.fmi2SetString(c, self.fmu.value_references(("terrain_file",)), 1,
-                        (ctypes.c_char_p * 1)(terrain_file.encode()))
-        s.fmi2SetupExperiment(c, 1, rtol, 0.0, 0, 0.0)
-        s.fmi2EnterInitializationMode(c)
-        s.fmi2ExitInitializationMode(c)
+        refs = self.fmu.value_references
+        self.calls.set_reals(refs(tuple(reals)), (ctypes.c_double * len(reals))(*reals.values()))
+        self.calls.set_integers(refs(tuple(integers)), (ctypes.c_int32 * len(integers))(*integers.values()))
+        self.calls.set_strings(refs(("terrain_file",)), (ctypes.c_char_p * 1)(terrain_file.encode()))
+        self.calls.initialize(rtol)
 
     def _record(self, duration: float, interval: float, samples: list[np.ndarray]) -> None:
         """Append (time, outputs...) every interval; on a failure the samples so far remain."""
-        s, c = self.slave, self.slave.component
         n = max(1, round(duration / interval))
         times = np.linspace(0.0, duration, n + 1)
         buffer = (ctypes.c_double * len(TRACE_OUTPUTS))()
-        refs = self._trace_refs
         for k in range(n + 1):
             if k:
-                s.fmi2DoStep(c, times[k - 1], times[k] - times[k - 1], 1)
-            s.fmi2GetReal(c, refs, len(refs), buffer)
+                self.calls.do_step(times[k - 1], times[k] - times[k - 1])
+            self.calls.get_reals(self._trace_refs, buffer)
             samples.append(np.concatenate(([times[k]], buffer)))
 
     def _accumulators(self) -> tuple[list[float], list[int]]:
         """REAL_ACCUMULATORS and INTEGER_ACCUMULATORS as the FMU has them now; NaN and 0
         where it has none (after a failed start, or in a state that refuses the call)."""
         reals = (ctypes.c_double * len(REAL_ACCUMULATORS))()
-        integers = (ctypes.c_int * len(INTEGER_ACCUMULATORS))()
-        s, c = self.slave, self.slave.component
+        integers = (ctypes.c_int32 * len(INTEGER_ACCUMULATORS))()
         try:
-            s.fmi2GetReal(c, self._real_refs, len(reals), reals)
+            self.calls.get_reals(self._real_refs, reals)
         except FMICallException:
             reals[:] = [math.nan] * len(reals)
         try:
-            s.fmi2GetInteger(c, self._integer_refs, len(integers), integers)
+            self.calls.get_integers(self._integer_refs, integers)
         except FMICallException:
             integers[:] = [0] * len(integers)
         return list(reals), list(integers)
@@ -204,12 +299,10 @@ class FmuInstance:
     def _time_reached(self, duration: float, failure: str | None) -> float:
         if failure is None:
             return duration
-        value = ctypes.c_double(0.0)
         try:
-            self.slave.fmi2GetRealStatus(self.slave.component, fmi2LastSuccessfulTime, ctypes.byref(value))
+            return self.calls.last_successful_time()
         except FMICallException:
             return 0.0
-        return value.value
 
     def free(self):
-        self.slave.freeInstance()
+        self.calls.free()
