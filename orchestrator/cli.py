@@ -338,16 +338,15 @@ def _ssp_fmu(path: str | None, fmi_version: int | None) -> Path:
 
 
 def _fmi3_fmu() -> Path:
-    from .sim.fmu import PROJECT_ROOT
-    sys.path.insert(0, str(PROJECT_ROOT))
-    import build_fmu
-    if not build_fmu.DEFAULT_OUTPUT_FMI3.is_file():
-        print(f"building {build_fmu.DEFAULT_OUTPUT_FMI3} (first use) ...", file=sys.stderr)
-        try:
-            build_fmu.build(fmi_version=3)
-        except build_fmu.BuildError as error:
-            raise ValueError(f"building the FMI 3.0 FMU failed: {error}") from None
-    return build_fmu.DEFAULT_OUTPUT_FMI3
+    from .sim import fmu_build
+    return fmu_build.build_on_first_use(fmu_build.default_fmu(3), fmi_version=3)
+
+
+def command_build_fmu(args) -> int:
+    from .sim import fmu_build
+    path = fmu_build.build(args.out, fmi_version=args.fmi_version)
+    print(f"built and validated {path}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -470,6 +469,12 @@ def build_parser() -> argparse.ArgumentParser:
                       help="pack the FMI 3.0 FMU (build/QuarterBike-fmi3.fmu, built if missing); default 2")
     ssp_.add_argument("--fmu", help="FMU to pack (default: build/QuarterBike.fmu, built if missing)")
     ssp_.set_defaults(handler=command_ssp)
+
+    fmu_ = commands.add_parser("build-fmu", help="build the FMU from the model's C sources (done on first use)")
+    fmu_.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    fmu_.add_argument("--out", help="FMU to write (default: build/QuarterBike.fmu in a checkout, or "
+                                    "QuarterBike-fmi3.fmu for FMI 3.0; installed: a user cache folder)")
+    fmu_.set_defaults(handler=command_build_fmu)
     return parser
 
 

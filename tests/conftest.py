@@ -3,15 +3,15 @@ temporary folder (never the user's build/), and every command the tests run uses
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from orchestrator.sim.fmu_build import builder
 
-import build_fmu  # noqa: E402
+# The build script the installed package uses (the checkout's, in an editable install); the
+# tests' `import build_fmu` finds this module.
+build_fmu = builder()
 
 
 @pytest.fixture(scope="session", autouse=True)

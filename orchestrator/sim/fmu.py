@@ -14,8 +14,6 @@ import ctypes
 import functools
 import math
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -28,10 +26,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime)
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
+from . import fmu_build
 from .outcomes import RideOutcome, objectives
-
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_FMU = PROJECT_ROOT / "build" / "QuarterBike.fmu"
 
 # The outputs a trace records, in the FMU's order.
 TRACE_OUTPUTS = ("y1", "v1", "a1", "y2", "v2", "a2", "yg", "x1", "x2", "v_net", "b1",
@@ -56,24 +52,21 @@ FMU_VARIABLE = "QUARTERBIKE_FMU"     # the FMU to use when a command names none
 
 
 def locate_fmu(path: str | Path | None = None, build_if_missing: bool = True) -> Path:
-    """The FMU to use: the given path, else $QUARTERBIKE_FMU, else the project's build, built on
-    first use."""
-    path = path if path is not None else (os.environ.get(FMU_VARIABLE) or None)
+    """The FMU to use: the given path (which must exist), else $QUARTERBIKE_FMU, else the
+    default place (fmu_build.default_fmu); those two are built on first use."""
     if path is not None:
         path = Path(path)
         if not path.is_file():
-            raise FmuNotFound(f"FMU '{path}' does not exist; build it with `python build_fmu.py "
-                              f"--out {path}` or leave the FMU setting out to use {DEFAULT_FMU}")
+            raise FmuNotFound(f"FMU '{path}' does not exist; build it with `python -m orchestrator build-fmu "
+                              f"--out {path}` or leave the FMU setting out to use {fmu_build.default_fmu()}")
         return path
-    if not DEFAULT_FMU.is_file():
-        if not build_if_missing or not (PROJECT_ROOT / "build_fmu.py").is_file():
-            raise FmuNotFound(f"no FMU at {DEFAULT_FMU}; build it with `python build_fmu.py`")
-        print(f"building {DEFAULT_FMU} (first use) ...", file=sys.stderr)
-        result = subprocess.run([sys.executable, str(PROJECT_ROOT / "build_fmu.py")],
-                                capture_output=True, text=True)
-        if result.returncode != 0:
-            raise FmuNotFound(f"building the FMU failed:\n{result.stderr}")
-    return DEFAULT_FMU
+    path = Path(os.environ.get(FMU_VARIABLE) or fmu_build.default_fmu())
+    if not path.is_file() and not build_if_missing:
+        raise FmuNotFound(f"no FMU at {path}; build it with `python -m orchestrator build-fmu`")
+    try:
+        return fmu_build.build_on_first_use(path)
+    except fmu_build.FmuBuildError as error:
+        raise FmuNotFound(str(error)) from None
 
 
 class QuarterBikeFmu:

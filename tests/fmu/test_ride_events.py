@@ -277,7 +277,7 @@ def counting_calls(monkeypatch, slave, names):
 
 def test_run_outcome_reads_the_events_with_one_call_per_type(driver, instance, terrain_csv, monkeypatch):
     table = str(terrain_csv[0])
-    counts = counting_calls(monkeypatch, driver.slave, ("fmi2GetReal", "fmi2GetInteger"))
+    counts = counting_calls(monkeypatch, driver.calls.slave, ("fmi2GetReal", "fmi2GetInteger"))
     outcome = driver.ride({"k2": 100.0}, {}, table, 3.0, 1e-6)
     assert counts == {"fmi2GetReal": 1, "fmi2GetInteger": 1}
     inst = instance()
