@@ -25,3 +25,11 @@ def read_csv_exact(path, **options):
     if int(pd.__version__.split(".")[0]) < 3:
         options.setdefault("float_precision", "round_trip")
     return pd.read_csv(path, **options)
+
+
+def quoted_cell(text) -> str:
+    """A file's cell as an error message quotes it: characters a terminal would not show come as
+    escapes, and a NUL byte is named, so a message never echoes '1<NUL>1' as '11'."""
+    text = str(text)
+    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return f"'{shown}'" + (" (it holds a NUL byte: is the file binary or corrupted?)" if "\x00" in text else "")

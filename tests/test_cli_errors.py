@@ -315,3 +315,30 @@ def test_a_bad_preset_is_one_line_listing_the_presets(capsys, tmp_path, argv, me
     line = one_error_line(capsys, "run", "--out", tmp_path / "out", *argv)
     assert line.startswith("error: ") and message in line
     assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- what a message quotes
+
+def test_a_nul_byte_in_a_design_cell_is_named_not_echoed(capsys, tmp_path):
+    path = tmp_path / "nul.csv"
+    path.write_bytes(b",".join(n.encode() for n in design.NAMES) + b"\n4.4,1\x001,0.24,1,1,1,2,-2\n")
+    line = one_error_line(capsys, "simulate", "--from-csv", path, "--out", tmp_path / "out")
+    assert "\x00" not in line
+    assert "column k2: the cell has '1\\x001' (it holds a NUL byte" in line
+
+
+def test_a_nul_byte_in_a_profile_is_named(tmp_path):
+    path = tmp_path / "profile.csv"
+    path.write_bytes(b"0,0\n1,1\x002\n")
+    with pytest.raises(ValueError, match=r"height '1\\x002' \(it holds a NUL byte") as error:
+        terrain.measured.read_profile(str(path))
+    assert "\x00" not in str(error.value)
+
+
+def test_report_of_a_folder_that_is_no_study_advises_a_command_that_works(capsys, tmp_path):
+    line = one_error_line(capsys, "report", tmp_path)
+    advice = line.split("`")[1]
+    assert advice == "python -m orchestrator run [--config F]"
+    parser = cli.build_parser()          # the advice parses, with and without its option
+    assert parser.parse_args(["run", "--config", "F"]).config == "F"
+    assert parser.parse_args(["run"]).handler is cli.command_run

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design
-from ..files import read_csv_exact
+from ..files import quoted_cell, read_csv_exact
 from ..problem import numbered_repeats, weighting_text
 from ..study.reading import OPTIMIZER_ORDER, load_study
 from ..study.folder import StudyFolder
@@ -141,7 +141,7 @@ def read_design_csv(path: Path, keep: tuple[str, ...] = ()) -> pd.DataFrame:
     if bad.any():
         row, column = (int(i) for i in np.argwhere(bad)[0])
         cell = raw.iloc[row, column]
-        what = "is empty" if pd.isna(cell) else f"has '{cell}', which is not a number"
+        what = "is empty" if pd.isna(cell) else f"has {quoted_cell(cell)}, which is not a number"
         raise ValueError(f"'{path}' line {row + 2}, column {columns[design.NAMES[column]]}: the cell {what}; "
                          f"give the design value in {design.PARAMETERS[column].unit}")
     if "label" in table.columns:

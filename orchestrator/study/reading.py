@@ -282,8 +282,8 @@ def _check_directory(directory: Path) -> None:
     if not (directory / "evaluations.csv").is_file():
         raise NotAStudyError(f"'{directory}' is not a study directory: it has no evaluations.csv. "
                              "A study writes evaluations.csv (and runs.csv, config.toml) as it runs: "
-                             "produce one with 'python -m orchestrator run [CONFIG]', which writes "
-                             "to results/<study name>/")
+                             "produce one with `python -m orchestrator run [--config F]`, which "
+                             "writes to results/<study name>/")
 
 
 def load_study(study_dir) -> StudyResults:

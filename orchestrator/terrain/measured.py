@@ -13,6 +13,8 @@ import os
 
 import numpy as np
 
+from ..files import quoted_cell
+
 GOLDEN = (1 + math.sqrt(5)) / 2
 KEY_FIELDS = ("source", "speed", "dt", "duration", "table_step")
 
@@ -71,9 +73,9 @@ def _row(path: str, number: int, text: str, previous: float | None) -> tuple[flo
         try:
             value = float(field)
         except ValueError:
-            raise ValueError(f"{where}: {name} {field!r} is not a number") from None
+            raise ValueError(f"{where}: {name} {quoted_cell(field)} is not a number") from None
         if not math.isfinite(value):
-            raise ValueError(f"{where}: {name} {field!r} is not a finite number")
+            raise ValueError(f"{where}: {name} {quoted_cell(field)} is not a finite number")
         values.append(value)
     if previous is not None and values[0] <= previous:
         raise ValueError(f"{where}: distance {values[0]:g} m does not increase on the previous row's "
