@@ -72,6 +72,12 @@ def test_file_overrides_defaults(tmp_path):
     ("[constraints]\nbounds.k9 = [1.0, 2.0]\n", "constraints.bounds.k9: unknown parameter 'k9'"),
     ("[constraints]\nbounds.k2 = [150.0, 40.0]\n", "constraints.bounds.k2 = [150.0, 40.0]: lo must be below hi"),
     ("[constraints]\nbounds.k2 = 40.0\n", "constraints.bounds.k2 must be a pair [lo, hi] in kN/m"),
+    ("[constraints]\nbounds.k2 = [-5, 131]\n", "constraints.bounds.k2 = [-5, 131]: k2 must be > 0 (a design "
+                                              "with k2 <= 0 is unphysical), so lo must be > 0"),
+    ("[plausibility]\nbounds.b_RL = [0.0, 1.0]\n", "plausibility.bounds.b_RL = [0.0, 1.0]: b_RL must be > 0"),
+    ("[constraints]\nbounds.v_cross_C = [-3.0, 0.5]\n", "constraints.bounds.v_cross_C = [-3.0, 0.5]: v_cross_C "
+                                                        "must be < 0 (a design with v_cross_C >= 0 is unphysical), "
+                                                        "so hi must be < 0"),
     ("[constraints]\nbounds = [40.0, 150.0]\n", "constraints.bounds must be a table of parameter = [lo, hi]"),
     ("[constraints]\nmax_rim_strikes = -1\n", "constraints.max_rim_strikes must be >= 0, got -1"),
     ("[constraints]\nmax_tire_compression_percent = nan\n", "constraints.max_tire_compression_percent must be finite"),

@@ -265,8 +265,20 @@ def _parameter_bounds(key, value):
         lo, hi = (any_number(f"{where}[{i}]", v) for i, v in enumerate(pair))
         if lo >= hi:
             raise ConfigError(f"{where} = {pair!r}: lo must be below hi")
+        _check_sign(where, name, pair, lo, hi)
         cleaned[name] = [lo, hi]
     return cleaned
+
+
+def _check_sign(where: str, name: str, pair, lo: float, hi: float) -> None:
+    """Bounds lie on the side of zero the parameter's sign constraint allows (design.PARAMETERS)."""
+    sign = design.PARAMETERS[design.NAMES.index(name)].sign
+    if sign > 0 and lo <= 0:
+        raise ConfigError(f"{where} = {pair!r}: {name} must be > 0 (a design with {name} <= 0 is unphysical), "
+                          f"so lo must be > 0")
+    if sign < 0 and hi >= 0:
+        raise ConfigError(f"{where} = {pair!r}: {name} must be < 0 (a design with {name} >= 0 is unphysical), "
+                          f"so hi must be < 0")
 
 
 def _limits_schema(defaults: limits.Limits) -> dict[str, tuple[Any, Callable]]:
