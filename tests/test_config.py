@@ -53,6 +53,9 @@ def test_file_overrides_defaults(tmp_path):
     ("[study]\nweightings = [[1.0]]\n", "study.weightings[0] must be a pair"),
     ("[study]\nweightings = [[-1.0, 2.0]]\n", "study.weightings[0][0] must be >= 0"),
     ("[study]\nweightings = [[0.0, 0.0]]\n", "at least one weight must be > 0"),
+    ("[study]\nweightings = [[0.6, 0.6]]\n", "study.weightings[0] = [0.6, 0.6] sums to 1.2; the weights of a "
+                                           "weighting are shares and sum to 1: write [0.5, 0.5]"),
+    ("[study]\nweightings = [[1.0, 0.0], [0.2, 0.3]]\n", "study.weightings[1] = [0.2, 0.3] sums to 0.5"),
     ("[study]\noptimizers = ['gps', 'bfgs']\n", "'bfgs' is not allowed; choose one of ccd"),
     ("[evaluation]\nrtol = 2.0\n", "evaluation.rtol must be <= 1"),
     ("[evaluation]\nstart_mode = 'flying'\n", "'flying' is not allowed; choose one of equilibrium, unloaded"),
@@ -186,3 +189,11 @@ def test_vector_and_matrix_hyperparameters_are_settable(tmp_path):
     assert c["optimizers"]["asa"]["c"][6] == 0.5
     nms = next(s for s in config.runs_of(c) if s.optimizer == "nms")
     assert np.array_equal(config.search_of(c, nms).ask(), simplex)
+
+
+def test_a_saved_study_keeps_weightings_that_do_not_sum_to_one(tmp_path):
+    """The shares rule is for new studies: a study saved before it still opens as it ran."""
+    path = tmp_path / "config.toml"
+    path.write_text("[study]\nweightings = [[0.6, 0.6]]\n")
+    assert config.load_saved(path)["study"]["weightings"] == [[0.6, 0.6]]
+    assert config.load(None, {"study.weightings": [[0.25, 0.75], [0.1, 0.9]]})["study"]["weightings"][1] == [0.1, 0.9]

@@ -510,7 +510,22 @@ def load(path: str | Path | None, overrides: dict | None = None, saved: bool = F
     for dotted, value in (overrides or {}).items():
         section, key = dotted.split(".")
         given.setdefault(section, {})[key] = value
-    return resolve_saved(given) if saved else resolve(given)
+    if saved:
+        return resolve_saved(given)
+    resolved = resolve(given)
+    _check_weightings_sum_to_one(resolved["study"]["weightings"])
+    return resolved
+
+
+def _check_weightings_sum_to_one(pairs) -> None:
+    """A new study's weightings are shares: w_gf + w_rc = 1, so that a score of one weighting is
+    on the scale of GF and RC and its label says what it weighs. (A study saved before this
+    rule keeps the weightings it ran under.)"""
+    for i, (w_gf, w_rc) in enumerate(pairs):
+        if not math.isclose(w_gf + w_rc, 1.0, rel_tol=0.0, abs_tol=1e-12):
+            total = w_gf + w_rc
+            raise ConfigError(f"study.weightings[{i}] = [{w_gf:g}, {w_rc:g}] sums to {total:g}; the weights "
+                              f"of a weighting are shares and sum to 1: write [{w_gf / total:g}, {w_rc / total:g}]")
 
 
 def settings_of(c: dict) -> EvaluationSettings:
