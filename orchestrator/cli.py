@@ -317,8 +317,9 @@ def command_ssp(args) -> int:
         raise ValueError("give a study folder (its Table 2's bests and start design) or --designs F.csv")
     export = ssp.csv_export(args.designs, args.study) if args.designs else ssp.study_export(args.study)
     fmu = _ssp_fmu(args.fmu, args.fmi_version)
-    out = ssp.write_ssp(export, fmu, args.out)
-    print(ssp.summary(export, out, fmu))
+    ssp.bound_tuning(export, args.bind)       # an unknown name stops here, before the FMU is built
+    out = ssp.write_ssp(export, fmu, args.out, args.bind)
+    print(ssp.summary(export, out, fmu, args.bind))
     return 0
 
 
@@ -467,6 +468,9 @@ def build_parser() -> argparse.ArgumentParser:
     ssp_.add_argument("--fmi-version", type=int, choices=(2, 3),
                       help="pack the FMI 3.0 FMU (build/QuarterBike-fmi3.fmu, built if missing); default 2")
     ssp_.add_argument("--fmu", help="FMU to pack (default: build/QuarterBike.fmu, built if missing)")
+    ssp_.add_argument("--bind", metavar="NAME", help="the parameter set the SSD binds, by its name in the "
+                                                     "archive, e.g. best_w0.5-0.5 (default: start; with "
+                                                     "--designs, the first row's)")
     ssp_.set_defaults(handler=command_ssp)
     return parser
 

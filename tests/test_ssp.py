@@ -91,8 +91,14 @@ def test_fmpy_validates_the_system_and_every_parameter_set(archive):
     ssd = read_ssd(str(archive), validate=True)
     (component,) = ssd.system.elements
     assert component.source == "resources/QuarterBike.fmu"
-    kinds = {c.name: c.kind for c in ssd.system.connectors}
-    assert kinds["y_ground"] == "input" and kinds["int_gap"] == "output" and "k1" not in kinds
+    # the form every engine loads (docs/ssp.md): no system connectors, no connections, the
+    # component's outputs and parameters as its connectors, its y_ground input unlisted
+    assert ssd.system.connectors == [] and ssd.system.connections == []
+    kinds = {c.name: c.kind for c in component.connectors}
+    assert kinds["int_gap"] == "output" and kinds["k1"] == "parameter" and kinds["terrain_file"] == "parameter"
+    assert "y_ground" not in kinds
+    (binding,) = component.parameterBindings
+    assert binding.source == "resources/start.ssv"
     assert set_names(archive) == ["best_w0-1", "best_w0.5-0.5", "best_w1-0", "start"]
     for name in set_names(archive):
         assert read_ssv(str(archive), resource=f"resources/{name}.ssv", validate=True).name == name
@@ -173,29 +179,35 @@ def test_the_terrain_file_binding_rides_the_studys_table(study, archive, fmu_pat
 
 @pytest.mark.slow     # a whole study
 def test_simulate_ssp_runs_each_set_as_the_fmu_runs_directly(archive, fmu_path):
-    """fmpy's simulate_ssp sets no String parameter, so the ground comes in through the
-    system's y_ground input; it reaches the component one communication step late (fmpy
-    copies connections after each step), which the direct run is given too."""
-    with zipfile.ZipFile(archive) as z:
-        table = np.loadtxt(io.BytesIO(z.read("resources/terrain_seed3.csv")), delimiter=",", skiprows=1)
-    ground = lambda t: float(np.interp(t, table[:, 0], table[:, 1]))  # noqa: E731
-    times = np.arange(round(STOP / STEP) + 1) * STEP
-    late = np.array([(t, ground(t - STEP) if t > 0 else 0.0) for t in times],
-                    dtype=[("time", float), ("y_ground", float)])
+    """fmpy's simulate_ssp sets no String parameter, so terrain_file cannot reach the FMU, and
+    the SSD connects nothing to y_ground: the FMU rides on its default ground (y_ground 0,
+    flat). It does apply the numbers of each set: the ride is the direct run's with them."""
     results = {}
     for name in set_names(archive):
         parameter_set = ssp.fmpy_parameter_set(archive, name)
-        ridden = simulate_ssp(str(archive), stop_time=STOP, step_size=STEP, parameter_set=parameter_set,
-                              input={"y_ground": ground})
+        ridden = simulate_ssp(str(archive), stop_time=STOP, step_size=STEP, parameter_set=parameter_set)
         start = {p.name.split(".", 1)[1]: float(p.value) if p.type == "Real" else int(p.value)
                  for p in parameter_set.parameters}
         direct = simulate_fmu(str(fmu_path), start_values=start, stop_time=STOP, output_interval=STEP,
-                              input=late, output=["int_gap", "int_a1_sq"])
+                              output=["int_gap", "int_a1_sq"])
         # simulate_ssp labels each row with the time its step began
         assert ridden[-1]["QuarterBike.int_gap"] == direct[-1]["int_gap"]
         assert ridden[-1]["QuarterBike.int_a1_sq"] == direct[-1]["int_a1_sq"] > 0
         results[name] = ridden[-1]["QuarterBike.int_a1_sq"]
     assert len(set(results.values())) > 1, "the sets differ, so must the rides"
+
+
+@pytest.mark.slow     # a whole study
+def test_bind_chooses_the_set_the_ssd_binds(study, archive, tmp_path):
+    for name in set_names(archive):
+        out = tmp_path / f"{name}.ssp"
+        assert cli.main(["ssp", str(study), "--bind", name, "--out", str(out)]) == 0
+        (binding,) = read_ssd(str(out), validate=True).system.elements[0].parameterBindings
+        assert binding.source == f"resources/{name}.ssv"
+        assert set_names(out) == set_names(archive)
+        with zipfile.ZipFile(out) as z, zipfile.ZipFile(archive) as default:
+            assert all(z.read(f"resources/{n}.ssv") == default.read(f"resources/{n}.ssv") for n in set_names(out))
+    assert (tmp_path / "start.ssp").read_bytes() == archive.read_bytes()
 
 
 @pytest.mark.slow     # a whole study
@@ -237,6 +249,9 @@ def test_errors_are_one_line(study, tmp_path, capsys, fmu3_path):
     assert "is FMI 3.0" in one_error_line(capsys, "ssp", study, "--fmu", fmu3_path, "--fmi-version", "2",
                                           "--out", tmp_path / "x.ssp")
     assert "--designs" in one_error_line(capsys, "ssp", "--out", tmp_path / "x.ssp")
+    unknown = one_error_line(capsys, "ssp", study, "--bind", "best", "--out", tmp_path / "x.ssp")
+    assert "--bind best" in unknown and "best_w0.5-0.5, best_w0-1, start" in unknown
+    assert not (tmp_path / "x.ssp").exists()
 
 
 def test_a_verdict_never_passes_an_unjudged_or_implausible_design_for_plausible():

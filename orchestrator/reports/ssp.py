@@ -322,28 +322,32 @@ def _fmu_parameter(interface: FmuInterface, name: str) -> Variable:
     return variable
 
 
-def system_xml(export: Export, interface: FmuInterface, default: Tuning) -> bytes:
-    """SystemStructure.ssd: the FMU as the one component, its inputs and outputs the system's
-    connectors, and the default parameter set bound to the component."""
+def system_xml(export: Export, interface: FmuInterface, bound: Tuning) -> bytes:
+    """SystemStructure.ssd: the FMU as the one component of a system with no connectors and no
+    connections (the form libcosim, ecos and fmpy all load, docs/ssp.md), and the bound
+    parameter set on the component. An FMI 2.0 component lists its outputs and the
+    parameters the sets give as connectors; an FMI 3.0 one lists none (SSP 1.0's connector
+    types describe FMI 1.0 and 2.0 variables, and a connector is needed only by a connection)."""
     s = export.problem.settings
     root = ET.Element(tag("ssd:SystemStructureDescription"), version="1.0", name=COMPONENT,
                       description=f"Tunings of {export.title}", generationTool=GENERATOR)
     system = ET.SubElement(root, tag("ssd:System"), name="QuarterBikeSystem",
-                           description="the quarter-bike FMU alone; its inputs and outputs are the system's")
-    boundary = interface.of_causality("input") + interface.of_causality("output")
-    _connectors(system, boundary)
+                           description="the quarter-bike FMU alone; it reads its terrain from the table "
+                                       "that terrain_file names, so its y_ground input is left unconnected")
     component = ET.SubElement(ET.SubElement(system, tag("ssd:Elements")), tag("ssd:Component"),
                               name=COMPONENT, source=FMU_ENTRY, implementation="CoSimulation")
-    names = list(parameter_values(default.design, export.problem))
-    _connectors(component, boundary + [_fmu_parameter(interface, n) for n in names])
+    listed = []
+    if interface.fmi_version.startswith("2."):
+        names = list(parameter_values(bound.design, export.problem))
+        listed = interface.of_causality("output") + [_fmu_parameter(interface, n) for n in names]
+        _connectors(component, listed)
     bindings = ET.SubElement(component, tag("ssd:ParameterBindings"))
-    ET.SubElement(bindings, tag("ssd:ParameterBinding"), source=f"resources/{default.name}.ssv")
-    _connections(system, interface)
-    _units(root, "ssd", interface, {v.unit for v in interface.variables.values() if v.type == "Real"})
+    ET.SubElement(bindings, tag("ssd:ParameterBinding"), source=f"resources/{bound.name}.ssv")
+    _units(root, "ssd", interface, {v.unit for v in listed if v.type == "Real"})
     ET.SubElement(root, tag("ssd:DefaultExperiment"), startTime="0.0", stopTime=repr(float(s.duration)))
     _annotation(root, "ssd", "Study", {
         "title": export.title, "parameterSets": " ".join(t.name for t in export.tunings),
-        "defaultParameterSet": default.name, "relativeTolerance": repr(s.solver.rtol),
+        "boundParameterSet": bound.name, "relativeTolerance": repr(s.solver.rtol),
         "traceSeed": export.problem.trace_seed, "seeds": format_seed_list(s.seeds),
         "terrain": terrain.describe(terrain_spec(s), export.problem.trace_seed)})
     return _document(root)
@@ -354,17 +358,6 @@ def _connectors(parent: ET.Element, variables: list[Variable]) -> None:
     for variable in variables:
         _typed(ET.SubElement(connectors, tag("ssd:Connector"), name=variable.name, kind=variable.causality),
                "ssc", variable)
-
-
-def _connections(system: ET.Element, interface: FmuInterface) -> None:
-    """The system's inputs into the component's, the component's outputs out of the system."""
-    connections = ET.SubElement(system, tag("ssd:Connections"))
-    for v in interface.of_causality("input"):
-        ET.SubElement(connections, tag("ssd:Connection"), startConnector=v.name, endElement=COMPONENT,
-                      endConnector=v.name)
-    for v in interface.of_causality("output"):
-        ET.SubElement(connections, tag("ssd:Connection"), startElement=COMPONENT, startConnector=v.name,
-                      endConnector=v.name)
 
 
 def _document(root: ET.Element) -> bytes:
@@ -396,25 +389,36 @@ def _zip_bytes(files: dict[str, bytes]) -> bytes:
     return buffer.getvalue()
 
 
-def archive_files(export: Export, fmu: Path) -> dict[str, bytes]:
-    """Every entry of the archive by name."""
+def bound_tuning(export: Export, bind: str | None = None) -> Tuning:
+    """The set the SSD binds: `bind` by its name, else `start` for a study, else the first."""
+    names = [t.name for t in export.tunings]
+    if bind is None:
+        bind = "start" if "start" in names else names[0]
+    if bind not in names:
+        raise ValueError(f"--bind {bind}: the archive has no parameter set of that name; "
+                         f"its sets are {', '.join(names)}")
+    return export.tunings[names.index(bind)]
+
+
+def archive_files(export: Export, fmu: Path, bind: str | None = None) -> dict[str, bytes]:
+    """Every entry of the archive by name; the SSD binds the set named `bind` (bound_tuning)."""
     if not export.tunings:
         raise ValueError(f"{export.title}: no tuning to export")
+    bound = bound_tuning(export, bind)
     interface = read_interface(fmu)
     table_name = terrain_file_name(export.problem.trace_seed)
     table = terrain_csv(export.problem.trace_seed, export.problem.settings)
-    default = next((t for t in export.tunings if t.name == "start"), export.tunings[0])
-    files = {SSD_ENTRY: system_xml(export, interface, default), FMU_ENTRY: fmu_with_terrain(fmu, table_name, table),
+    files = {SSD_ENTRY: system_xml(export, interface, bound), FMU_ENTRY: fmu_with_terrain(fmu, table_name, table),
              f"resources/{table_name}": table}
     for tuning in export.tunings:
         files[f"resources/{tuning.name}.ssv"] = parameter_set_xml(tuning, export.problem, interface)
     return files
 
 
-def write_ssp(export: Export, fmu: str | Path, out: str | Path) -> Path:
+def write_ssp(export: Export, fmu: str | Path, out: str | Path, bind: str | None = None) -> Path:
     """Write the archive at out (a .ssp file), replacing it whole or not at all."""
     out = Path(out)
-    data = _zip_bytes(archive_files(export, Path(fmu)))
+    data = _zip_bytes(archive_files(export, Path(fmu), bind))
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(out.name + ".partial")
     partial.write_bytes(data)
@@ -422,11 +426,12 @@ def write_ssp(export: Export, fmu: str | Path, out: str | Path) -> Path:
     return out
 
 
-def summary(export: Export, out: Path, fmu: Path) -> str:
-    """What the command prints: each parameter set with its verdict."""
+def summary(export: Export, out: Path, fmu: Path, bind: str | None = None) -> str:
+    """What the command prints: each parameter set with its verdict, and which one is bound."""
+    bound = bound_tuning(export, bind).name
     lines = [f"{out}: SSP 1.0 archive of {export.title}, FMU {fmu}, "
-             f"terrain seed {export.problem.trace_seed} bound to terrain_file"]
-    lines += [f"  {t.name}.ssv: {t.verdict}" for t in export.tunings]
+             f"terrain seed {export.problem.trace_seed} bound to terrain_file, parameter set {bound} bound"]
+    lines += [f"  {t.name}.ssv{' (bound)' if t.name == bound else ''}: {t.verdict}" for t in export.tunings]
     lines += [f"  left out: {reason}" for reason in export.skipped]
     return "\n".join(lines)
 
