@@ -117,9 +117,10 @@ def assert_same_ride(got: tuple[float, float], expected: tuple[float, float]) ->
         assert abs(value - want) <= 1e-12 * max(1.0, abs(want)), (got, expected)
 
 
-def libcosim_ride(archive: str) -> tuple[float, float]:
-    """libcosim's ride of the archive: one 10 s step with the SSD's (first) bound set."""
-    execution = CosimExecution.from_ssp_file(archive, step_size=int(RIDE * 1e9))
+def libcosim_ride(archive: str, step_size: int | None = None) -> tuple[float, float]:
+    """libcosim's ride of the archive with the SSD's (first) bound set, in steps of step_size
+    ns, else of the SSD's fixed-step algorithm: one step of 10 s."""
+    execution = CosimExecution.from_ssp_file(archive, step_size=step_size)
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     index = execution.slave_index_from_instance_name(COMPONENT)
@@ -153,7 +154,7 @@ def bound_set(archive: str) -> str:
 def test_libcosim_rides_the_bound_set_as_the_orchestrator(archive, archive_other, reference):
     assert bound_set(archive) == "start" and bound_set(archive_other) == OTHER
     assert_same_ride(libcosim_ride(archive), reference["start"])
-    assert_same_ride(libcosim_ride(archive_other), reference[OTHER])
+    assert_same_ride(libcosim_ride(archive_other, step_size=int(RIDE * 1e9)), reference[OTHER])
     assert reference["start"] != reference[OTHER]
 
 

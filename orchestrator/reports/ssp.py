@@ -41,6 +41,7 @@ NAMESPACES = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "qb": "urn:quarterbike:orchestrator:ssp",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
 }
 for _prefix, _uri in NAMESPACES.items():
     ET.register_namespace(_prefix, _uri)
@@ -344,13 +345,23 @@ def system_xml(export: Export, interface: FmuInterface, bound: Tuning) -> bytes:
     bindings = ET.SubElement(component, tag("ssd:ParameterBindings"))
     ET.SubElement(bindings, tag("ssd:ParameterBinding"), source=f"resources/{bound.name}.ssv")
     _units(root, "ssd", interface, {v.unit for v in listed if v.type == "Real"})
-    ET.SubElement(root, tag("ssd:DefaultExperiment"), startTime="0.0", stopTime=repr(float(s.duration)))
+    experiment = ET.SubElement(root, tag("ssd:DefaultExperiment"), startTime="0.0", stopTime=repr(float(s.duration)))
+    _ride_in_one_step(experiment, s.duration)
     _annotation(root, "ssd", "Study", {
         "title": export.title, "parameterSets": " ".join(t.name for t in export.tunings),
         "boundParameterSet": bound.name, "relativeTolerance": repr(s.solver.rtol),
         "traceSeed": export.problem.trace_seed, "seeds": format_seed_list(s.seeds),
         "terrain": terrain.describe(terrain_spec(s), export.problem.trace_seed)})
     return _document(root)
+
+
+def _ride_in_one_step(experiment: ET.Element, duration: float) -> None:
+    """libcosim's fixed-step algorithm (its annotation type) with the ride as its one step,
+    as the study rides: libcosim takes its algorithm from here when given no step size."""
+    annotations = ET.SubElement(experiment, tag("ssd:Annotations"))
+    annotation = ET.SubElement(annotations, tag("ssc:Annotation"), type="com.opensimulationplatform")
+    ET.SubElement(ET.SubElement(annotation, tag("osp:Algorithm")), tag("osp:FixedStepAlgorithm"),
+                  baseStepSize=repr(float(duration)))
 
 
 def _connectors(parent: ET.Element, variables: list[Variable]) -> None:
