@@ -213,22 +213,26 @@ def test_fmpy_validates_and_simulate_ssp_runs_the_archive_on_default_ground(arch
     assert got[0] == 0.0 < reference["start"][0]
 
 
-@pytest.mark.slow     # a whole study
-def test_fmpy_simulate_fmu_rides_the_bound_set_of_the_packed_fmu_as_the_orchestrator(archive_other, tmp_path,
-                                                                                    reference):
+def simulate_packed_fmu(archive: str, name: str, tmp_path) -> tuple[float, float]:
     """fmpy's route to the study's ride: the packed FMU with the set as start values, String
-    included, and the SSD's relativeTolerance."""
-    with zipfile.ZipFile(archive_other) as z:
+    included, and the SSD's relativeTolerance, in one step over the ride."""
+    with zipfile.ZipFile(archive) as z:
         fmu = tmp_path / "QuarterBike.fmu"
         fmu.write_bytes(z.read(ssp.FMU_ENTRY))
         root = ssp.ET.fromstring(z.read(ssp.SSD_ENTRY))
     (study,) = root.iter(ssp.tag("qb:Study"))
     typed = {"Real": float, "Integer": int, "String": str}
-    values = {p.name: typed[p.type](p.value)
-              for p in read_ssv(archive_other, resource=f"resources/{OTHER}.ssv").parameters}
+    values = {p.name: typed[p.type](p.value) for p in read_ssv(archive, resource=f"resources/{name}.ssv").parameters}
     result = simulate_fmu(str(fmu), start_values=values, stop_time=RIDE, output_interval=RIDE,
                           relative_tolerance=float(study.get("relativeTolerance")), output=["int_gap", "int_a1_sq"])
-    assert_same_ride(gf_rc(result[-1]["int_gap"], result[-1]["int_a1_sq"]), reference[OTHER])
+    return gf_rc(result[-1]["int_gap"], result[-1]["int_a1_sq"])
+
+
+@pytest.mark.slow     # a whole study
+def test_fmpy_simulate_fmu_rides_a_set_on_the_packed_fmu_as_the_orchestrator(archive_other, archive_fmi3,
+                                                                            tmp_path_factory, reference):
+    assert_same_ride(simulate_packed_fmu(archive_other, OTHER, tmp_path_factory.mktemp("fmi2")), reference[OTHER])
+    assert_same_ride(simulate_packed_fmu(archive_fmi3, "start", tmp_path_factory.mktemp("fmi3")), reference["start"])
 
 
 @pytest.mark.slow     # a whole study
