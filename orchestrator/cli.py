@@ -316,8 +316,8 @@ def command_ssp(args) -> int:
     if args.study is None and args.designs is None:
         raise ValueError("give a study folder (its Table 2's bests and start design) or --designs F.csv")
     export = ssp.csv_export(args.designs, args.study) if args.designs else ssp.study_export(args.study)
-    fmu = _ssp_fmu(args.fmu, args.fmi_version)
     ssp.bound_tuning(export, args.bind)       # an unknown name stops here, before the FMU is built
+    fmu = _ssp_fmu(args.fmu, args.fmi_version)
     out = ssp.write_ssp(export, fmu, args.out, args.bind)
     print(ssp.summary(export, out, fmu, args.bind))
     return 0
