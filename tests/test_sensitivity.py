@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -178,6 +179,16 @@ def test_the_figure_and_summary_come_from_the_csv_alone(tmp_path):
     name, change, _ = sensitivity_report.strongest(table)
     table_lines = [line for line in "\n".join(lines).splitlines() if line.startswith("| ")]
     assert f"**{name}**" in lines[0] and len(table_lines) == 2 + 8
+
+
+def test_every_panel_of_the_figure_names_its_axes(tmp_path, monkeypatch):
+    tables = sensitivity.sweep_around({(0.5, 0.5): TUNED}, REALISTIC, quadratic_scorer(TUNED, np.ones(8)))
+    drawn = []
+    monkeypatch.setattr(sensitivity_report.style, "save", lambda fig, path: drawn.append(fig) or Path(path))
+    sensitivity_report.write_sweeps(tables, tmp_path)
+    panels = [ax for ax in drawn[0].axes if ax.get_xlabel().split(" [")[0] in design.NAMES]
+    assert len(panels) == 8
+    assert all(ax.get_ylabel() == "score (w_gf GF + w_rc RC + penalty)" for ax in panels)
 
 
 def test_the_reports_draw_sensitivity_without_fmpy():

@@ -67,6 +67,8 @@ def tables_in(paths, notes: list[str] | None = None) -> list[tuple[tuple[float, 
 
 # ---- The figure --------------------------------------------------------------------------------
 
+SCORE_LABEL = "score (w_gf GF + w_rc RC + penalty)"
+
 def figure(table: pd.DataFrame, path: str | Path, title: str | None = None) -> Path:
     """sensitivity_<weighting>.png: a 2 x 4 grid of panels, one per parameter."""
     weights = (float(table["w_gf"].iloc[0]), float(table["w_rc"].iloc[0]))
@@ -106,6 +108,7 @@ def _panel(ax, rows: pd.DataFrame, name: str) -> None:
     ax.set_ylim(low, top)
     ax.set_xlim(values.min(), values.max())
     ax.set_xlabel(f"{name} [{UNITS[name]}]", fontsize=9)
+    ax.set_ylabel(SCORE_LABEL, fontsize=9)       # each panel has its own scale
     ax.set_title(_panel_title(first), fontsize=8.5)
     ax.tick_params(labelsize=8)
     ax.ticklabel_format(axis="y", useOffset=False)
