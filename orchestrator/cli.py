@@ -1,9 +1,10 @@
-"""Command line: python -m orchestrator {run, report, compare, simulate, terrain, ssp} ..."""
+"""Command line: python -m orchestrator {run, report, compare, simulate, terrain, ssp, build-fmu} ..."""
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import errno
+import os
 import sys
 import time
 from pathlib import Path
@@ -522,6 +523,21 @@ def os_error_text(error: OSError) -> str:
     return f"{text}; {advice}" if advice else text
 
 
+SIGPIPE_STATUS = 141       # 128 + SIGPIPE: what a shell reports for a tool whose reader closed the pipe
+
+
+def _discard_output() -> None:
+    """Point stdout and stderr at /dev/null, so that nothing more is written into the closed
+    pipe (not even the flush at exit). The saved rows are safe: each was written whole."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError):
+            pass
+    os.close(devnull)
+
+
 def main(argv=None) -> int:
     """Run a command; every expected failure is one `error:` line on stderr and exit status 2,
     Ctrl-C is `interrupted` and 130."""
@@ -531,6 +547,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:          # the reader went away (`| head`): stop quietly, as Unix tools do
+        _discard_output()
+        return SIGPIPE_STATUS
     except OSError as error:
         resumable = args.command == "run" and error.errno in WRITE_ERRNOS
         print(f"error: {os_error_text(error)}{RESUME_HINT if resumable else ''}", file=sys.stderr)

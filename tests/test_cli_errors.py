@@ -9,6 +9,8 @@ from __future__ import annotations
 import errno
 import os
 import pathlib
+import subprocess
+import sys
 
 import pandas as pd
 import pytest
@@ -342,3 +344,21 @@ def test_report_of_a_folder_that_is_no_study_advises_a_command_that_works(capsys
     parser = cli.build_parser()          # the advice parses, with and without its option
     assert parser.parse_args(["run", "--config", "F"]).config == "F"
     assert parser.parse_args(["run"]).handler is cli.command_run
+
+
+# --------------------------------------------------------------------------- a reader that goes away
+
+def test_a_closed_pipe_ends_run_quietly_and_the_rows_resume(tmp_path, fmu_path):
+    """`run ... 2>&1 | head -2`: the command stops with 141 (128 + SIGPIPE) and writes nothing
+    more; the rows it saved resume to the whole study."""
+    config = tmp_path / "small.toml"
+    config.write_text(SMALL.format(out=tmp_path, fmu=fmu_path))
+    reader = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "--config", str(config)],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    first = reader.stdout.readline()
+    reader.stdout.close()                   # what `head -1` does once it has its line
+    assert reader.wait(timeout=600) == 141
+    assert first.startswith(b"study ")
+    status = cli.main(["run", "--resume", str(tmp_path / "small"), "--no-progress", "--no-report"])
+    assert status == 0
+    assert len(results.read_rows(tmp_path / "small" / "evaluations.csv", results.EVALUATION_COLUMNS)) == 6
