@@ -284,6 +284,7 @@ class TuningProblem:
     start: tuple[float, ...] = tuple(design.DEFAULT)
     space: SearchSpace | None = None     # None: the paper's design units
     trace_seed: int = 1                  # the terrain seed the study traces its bests on
+    holdout_seeds: tuple[int, ...] = ()  # seeds no run rides: each weighting's best is scored on them at the end
 
     @property
     def constrained(self) -> bool:

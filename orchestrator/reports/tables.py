@@ -28,6 +28,9 @@ TABLE2_PARAMETER_COLUMNS = list(design.NAMES)
 _CELL_KEYS = ("score", "rank", "trials", "q25", "q75", "unstable", "incomplete", "p_holm", "same_as_best")
 _TEST_COLUMNS = ["weighting", "w_gf", "w_rc", "test", "optimizer", "versus", "n", "n_best",
                  "statistic", "p_value", "p_holm", "same_as_best"]
+# After _TABLE2_COLUMNS when the study scored its bests on holdout seeds (holdout.csv).
+HOLDOUT_COLUMNS = ("holdout_seeds", "holdout_score", "holdout_ground_following", "holdout_ride_comfort",
+                   "holdout_change")
 _TABLE2_COLUMNS = ["weighting", "w_gf", "w_rc", "optimizer", "run_id", "trial", "seed", "best_call",
                    "score", "ground_following", "ride_comfort", "penalty",
                    *TABLE2_PARAMETER_COLUMNS, "complete", "plausible", "implausible_reasons", "active_limits"]
@@ -287,7 +290,28 @@ def table2(study_or_bests) -> pd.DataFrame:
     bests = bests_of(study_or_bests)
     rows = [_table2_row(w, bests[(bests["w_gf"] == w[0]) & (bests["w_rc"] == w[1])])
             for w in weightings_of(bests)]
-    return pd.DataFrame(rows, columns=_TABLE2_COLUMNS)
+    table = pd.DataFrame(rows, columns=_TABLE2_COLUMNS)
+    holdout = getattr(study_or_bests, "holdout", [])
+    return _with_holdout(table, holdout) if holdout else table
+
+
+def _with_holdout(table: pd.DataFrame, holdout: list[dict]) -> pd.DataFrame:
+    """Table 2 with each best's holdout.csv scores beside its own (study/holdout.py): a row is
+    matched by its weighting and its design, bit for bit; n/a where none matches."""
+    columns = {name: [] for name in HOLDOUT_COLUMNS}
+    for _, row in table.iterrows():
+        found = next((h for h in holdout if (h["w_gf"], h["w_rc"]) == (row["w_gf"], row["w_rc"])
+                      and all(h[n] == row[c] for n, c in zip(design.NAMES, TABLE2_PARAMETER_COLUMNS))), None)
+        columns["holdout_seeds"].append(found["holdout_seeds"] if found else "")
+        for name in ("score", "ground_following", "ride_comfort"):
+            columns[f"holdout_{name}"].append(found[name] if found else math.nan)
+        columns["holdout_change"].append(_relative_change(found["score"], row["score"]) if found else math.nan)
+    return table.assign(**columns)
+
+
+def _relative_change(new: float, old: float) -> float:
+    """new / old - 1; NaN where either is not finite or old is 0."""
+    return new / old - 1.0 if math.isfinite(new) and math.isfinite(old) and old != 0 else math.nan
 
 
 def _table2_row(w, runs: pd.DataFrame) -> dict:
@@ -307,24 +331,32 @@ def _table2_row(w, runs: pd.DataFrame) -> dict:
 def table2_markdown(table: pd.DataFrame) -> str:
     judged = bool(table["plausible"].notna().any())
     constrained = bool((table["active_limits"] != "").any())
+    held_out = "holdout_score" in table.columns
     header = ["Weighting", "Algorithm", "Run", "Score", "GF", "RC [m/s^2]",
               *[f"{name} [{UNITS[name]}]" for name in design.NAMES],
+              *(["Holdout score", "Holdout GF", "Holdout RC", "Change"] if held_out else []),
               *(["Plausible"] if judged else []), *(["Active limits"] if constrained else [])]
-    body = [_table2_line(row, judged, constrained) for _, row in table.iterrows()]
-    align = ["l", "l", "l"] + ["r"] * (3 + len(design.NAMES)) + ["l"] * (judged + constrained)
+    body = [_table2_line(row, judged, constrained, held_out) for _, row in table.iterrows()]
+    align = ["l", "l", "l"] + ["r"] * (3 + len(design.NAMES) + 4 * held_out) + ["l"] * (judged + constrained)
     return markdown_table(header, body, align) + "\n\n" + bullets(_table2_notes(table))
 
 
-def _table2_line(row: pd.Series, judged: bool, constrained: bool) -> list[str]:
+def _table2_line(row: pd.Series, judged: bool, constrained: bool, held_out: bool) -> list[str]:
     run = row["run_id"] + ("" if row["complete"] else " *")
     judgement = [plausibility_text(row)] if judged else []
     active = [row["active_limits"] or "none"] if constrained else []
+    holdout = [score_text(row["holdout_score"]), f"{row['holdout_ground_following']:.4g}",
+               f"{row['holdout_ride_comfort']:.4g}", _change_text(row["holdout_change"])] if held_out else []
     if math.isinf(row["score"]):
         return [row["weighting"], "(none stable)", run, score_text(row["score"]),
-                *("n/a",) * (2 + len(design.NAMES)), *judgement, *active]
+                *("n/a",) * (2 + len(design.NAMES)), *(["n/a"] * len(holdout)), *judgement, *active]
     return [row["weighting"], display_name(row["optimizer"]), run, score_text(row["score"]),
             f"{row['ground_following']:.4g}", f"{row['ride_comfort']:.4g}",
-            *(f"{row[col]:.6g}" for col in TABLE2_PARAMETER_COLUMNS), *judgement, *active]
+            *(f"{row[col]:.6g}" for col in TABLE2_PARAMETER_COLUMNS), *holdout, *judgement, *active]
+
+
+def _change_text(change: float) -> str:
+    return f"{100 * change:+.1f} %" if math.isfinite(change) else "n/a"
 
 
 def plausibility_text(row, bold: bool = True) -> str:
@@ -333,6 +365,14 @@ def plausibility_text(row, bold: bool = True) -> str:
         return "yes"
     no = "**no**" if bold else "no"
     return f"{no}: {row['implausible_reasons']}" if row["implausible_reasons"] else no
+
+
+def _holdout_note(table: pd.DataFrame) -> str:
+    seeds = next((s for s in table["holdout_seeds"] if s), "")
+    return (f"Holdout score: the best ridden again on terrain seeds {seeds}, which no run rode "
+            f"([study] holdout_seeds; holdout.csv). Change = holdout score / score - 1: the part of the "
+            f"best's score that came from the study's own seeds, since a best picked from many designs "
+            f"on the same seeds is the one luckiest on them.")
 
 
 def _table2_notes(table: pd.DataFrame) -> list[str]:
@@ -345,6 +385,8 @@ def _table2_notes(table: pd.DataFrame) -> list[str]:
         notes.append(f"Penalty included in the score: {pen}.")
     if (~table["complete"].astype(bool)).any():
         notes.append("*: run still in progress; its best so far.")
+    if "holdout_score" in table.columns:
+        notes.append(_holdout_note(table))
     if table["plausible"].notna().any():
         notes.append("Plausible: whether a rider could fit the design, by the study's [plausibility] "
                      "rules (docs/constraints.md); the reasons name every rule it breaks.")

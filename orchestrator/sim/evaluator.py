@@ -109,17 +109,19 @@ class Evaluator:
         return self.instance(seed, spec).initial_outputs(self._reals(x), {**self._integers, "start_mode": 0},
                                                          self.table(seed, spec), self.settings.solver.rtol)
 
-    def evaluate(self, x, on_ride=None) -> PointResult:
+    def evaluate(self, x, on_ride=None, seeds=None) -> PointResult:
         """The point's objectives over every seed in every condition; stops at the first failed
-        ride. on_ride(outcome), if given, follows each ride (a caller's progress); it changes nothing."""
+        ride. on_ride(outcome), if given, follows each ride (a caller's progress); it changes nothing.
+        seeds: other terrain seeds than the settings' (a holdout), ridden the same way."""
         x = design.as_vector(x)
+        seeds = self.settings.seeds if seeds is None else tuple(seeds)
         started = time.perf_counter()
         unphysical = unphysical_point(x)
         if unphysical:
             return unphysical
         static = self._static_or_none(x)
         rides, reals = [], self._reals(x)
-        for condition, seed in itertools.product(self.settings.conditions, self.settings.seeds):
+        for condition, seed in itertools.product(self.settings.conditions, seeds):
             outcome = self.ride(x, seed, reals=reals, condition=condition)    # no trace: none was asked for
             rides.append(outcome)
             if on_ride is not None:

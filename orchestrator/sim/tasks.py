@@ -52,9 +52,9 @@ def ride_notes():
     return lambda *_: note(next(done))
 
 
-def evaluate_in_worker(x, note_rides: bool = False) -> PointResult:
-    """Design x scored over every ride of the worker's settings."""
-    return worker_evaluator().evaluate(x, on_ride=ride_notes() if note_rides else None)
+def evaluate_in_worker(x, note_rides: bool = False, seeds=None) -> PointResult:
+    """Design x scored over every ride of the worker's settings (on other terrain seeds if given)."""
+    return worker_evaluator().evaluate(x, on_ride=ride_notes() if note_rides else None, seeds=seeds)
 
 
 def static_in_worker(x) -> dict[str, float] | None:
@@ -115,7 +115,7 @@ def make_pool(settings: EvaluationSettings, terrain_dir: str | Path, fmu_path=No
                        task_timeout=settings.solver.run_time_limit * settings.rides_per_point)
 
 
-def submit_counting_rides(pool: GuardedPool, on_rides, rides: int, fn, /, *args):
+def submit_counting_rides(pool: GuardedPool, on_rides, rides: int, fn, /, *args, **kwargs):
     """pool.submit(fn, *args, note_rides=True), on_rides(n) called (in the pool's dispatcher
     thread) whenever n more of the task's rides are done, and for the rest of its rides when
     it ends (a failed ride ends a point early). A task run again after a lost worker counts
@@ -128,18 +128,19 @@ def submit_counting_rides(pool: GuardedPool, on_rides, rides: int, fn, /, *args)
             on_rides(done - counted)
             counted = done
 
-    future = pool.submit_noted(count_up_to, fn, *args, note_rides=True)
+    future = pool.submit_noted(count_up_to, fn, *args, note_rides=True, **kwargs)
     future.add_done_callback(lambda _: count_up_to(rides))
     return future
 
 
-def evaluate_points(pool, points, on_rides=None, rides_per_point: int = 0) -> list[PointResult]:
-    """Score points on the pool; a point that hung, or killed its worker on every attempt,
-    becomes a recorded failure. on_rides: counts their rides_per_point rides each as they
-    finish (submit_counting_rides)."""
+def evaluate_points(pool, points, on_rides=None, rides_per_point: int = 0, seeds=None) -> list[PointResult]:
+    """Score points on the pool (on other terrain seeds than the pool's settings if given); a
+    point that hung, or killed its worker on every attempt, becomes a recorded failure.
+    on_rides: counts their rides_per_point rides each as they finish (submit_counting_rides)."""
     if on_rides is None:
-        futures = [pool.submit(evaluate_in_worker, design.as_vector(x)) for x in points]
+        futures = [pool.submit(evaluate_in_worker, design.as_vector(x), seeds=seeds) for x in points]
     else:
-        futures = [submit_counting_rides(pool, on_rides, rides_per_point, evaluate_in_worker, design.as_vector(x))
+        futures = [submit_counting_rides(pool, on_rides, rides_per_point, evaluate_in_worker, design.as_vector(x),
+                                         seeds=seeds)
                    for x in points]
     return [result_or(future, lambda lost, x=x: failed_point(x, str(lost))) for x, future in zip(points, futures)]

@@ -18,7 +18,8 @@ from typing import Any, Callable
 from .. import design, limits, terrain
 from ..optimizers import PRESETS, check_hyperparameters, default_hyperparameters, preset_hyperparameters
 from ..problem import (DEFAULT_RTOL, PAPER_WEIGHTINGS, SOLVER_VERSIONS, START_MODES, EvaluationSettings,
-                       MixedTerrain, ModelConstants, SolverSettings, TuningProblem, parse_seed_list)
+                       MixedTerrain, ModelConstants, SolverSettings, TuningProblem, format_seed_list,
+                       parse_seed_list)
 from . import results
 from .planning import PAPER_ORDER, PRESET_KEY, RunSpec, runs_of, search_of, search_space  # noqa: F401 (re-exported)
 
@@ -111,6 +112,11 @@ def scheduler(key, value):
         except ValueError as error:
             raise ConfigError(f"{key}: {error}") from None
     return value
+
+
+def holdout_seeds(key, value):
+    """Seeds as `seeds` takes them, or [] for none."""
+    return [] if value == [] else seeds(key, value)
 
 
 def seeds(key, value):
@@ -324,6 +330,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
         "start": (design.DEFAULT.tolist(), design_vector),
         "trace_seed": (1, count(0)),
         "sensitivity": (True, boolean),    # sweep each weighting's best when the study ends
+        "holdout_seeds": (None, holdout_seeds),   # None: default_holdout (DERIVED_DEFAULTS); []: none
     },
     "evaluation": {
         "seeds": (list(range(1, 21)), seeds),
@@ -347,12 +354,20 @@ SCHEMA: dict[str, dict[str, tuple[Any, Callable]]] = {
 }
 ZETA_KEYS = ("zeta_min", "zeta_max", "penalty_weight")
 
-# Keys whose default depends on another key of their section: section -> key -> default of it.
+def default_holdout(seeds) -> list[int]:
+    """As many seeds as the study rides, right after the last of them: a range no run saw."""
+    last = max(seeds)
+    return list(range(last + 1, last + 1 + len(seeds)))
+
+
+# Keys whose default depends on other keys: section -> key -> default of the resolved config.
 DERIVED_DEFAULTS: dict[str, dict[str, Callable[[dict], Any]]] = {
-    "evaluation": {"rtol": lambda evaluation: DEFAULT_RTOL[evaluation["solver"]]},
+    "study": {"holdout_seeds": lambda c: default_holdout(c["evaluation"]["seeds"])},
+    "evaluation": {"rtol": lambda c: DEFAULT_RTOL[c["evaluation"]["solver"]]},
 }
 # What a study saved before a key existed had in effect (its config.toml lacks the key).
 SAVED_BEFORE: dict[str, dict[str, Any]] = {
+    "study": {"holdout_seeds": []},     # no study scored its bests on holdout seeds before
     "evaluation": {"solver": 1},        # every study before solver versions rode version 1
 }
 
@@ -427,7 +442,7 @@ def resolve(given: dict) -> dict:
     if unknown:
         raise ConfigError(f"unknown section [{sorted(unknown)[0]}]; the sections are "
                           f"{', '.join([*SCHEMA, 'optimizers'])}")
-    resolved = {}
+    resolved, derived = {}, []
     for section, keys in SCHEMA.items():
         values = given.get(section, {})
         if not isinstance(values, dict):
@@ -439,8 +454,12 @@ def resolve(given: dict) -> dict:
         resolved[section] = {}
         for key, (default, check) in keys.items():
             if key not in values and key in DERIVED_DEFAULTS.get(section, {}):
-                default = DERIVED_DEFAULTS[section][key](resolved[section])
-            resolved[section][key] = check(f"{section}.{key}", values.get(key, default))
+                resolved[section][key] = None         # derived below, once every section is read
+                derived.append((section, key, check))
+            else:
+                resolved[section][key] = check(f"{section}.{key}", values.get(key, default))
+    for section, key, check in derived:
+        resolved[section][key] = check(f"{section}.{key}", DERIVED_DEFAULTS[section][key](resolved))
     resolved["terrain"] = _terrain_of_mix(resolved, given.get("terrain", {}))
     resolved["optimizers"] = _optimizers_section(resolved, given.get("optimizers", {}))
     _check_consistency(resolved)
@@ -469,6 +488,11 @@ def _terrain_of_mix(c: dict, given_terrain: dict) -> dict:
 def _check_consistency(c: dict):
     if c["constraints"]["zeta_min"] >= c["constraints"]["zeta_max"]:
         raise ConfigError("constraints.zeta_min must be below constraints.zeta_max")
+    ridden = set(c["study"]["holdout_seeds"]) & set(c["evaluation"]["seeds"])
+    if ridden:
+        raise ConfigError(f"study.holdout_seeds {format_seed_list(sorted(ridden))} are seeds the study rides "
+                          f"(evaluation.seeds): holdout seeds must be seeds no run sees; leave the key out for "
+                          f"{format_seed_list(default_holdout(c['evaluation']['seeds']))}, or [] for none")
     try:
         _ = settings_of(c).terrain.decimation     # builds (and so checks) the evaluation settings
     except ValueError as error:
@@ -548,7 +572,8 @@ def problem_of(c: dict) -> TuningProblem:
     """The study's problem, as its resolved config poses it: built once, used by every command."""
     s = c["study"]
     return TuningProblem(settings=settings_of(c), weightings=tuple(tuple(w) for w in s["weightings"]),
-                         start=tuple(s["start"]), space=search_space(c), trace_seed=s["trace_seed"])
+                         start=tuple(s["start"]), space=search_space(c), trace_seed=s["trace_seed"],
+                         holdout_seeds=tuple(s["holdout_seeds"]))
 
 
 # ---- Saving ----------------------------------------------------------------------------
@@ -599,7 +624,7 @@ def save(c: dict, path: str | Path) -> Path:
 
 # Keys that say where and how a study runs, not what it computes: a resumed study may change them.
 RUN_ONLY_KEYS = frozenset({"study.name", "study.output_dir", "study.workers", "study.scheduler",
-                           "study.fmu", "study.trace_seed", "study.sensitivity",
+                           "study.fmu", "study.trace_seed", "study.sensitivity", "study.holdout_seeds",
                            "evaluation.run_time_limit"})
 
 

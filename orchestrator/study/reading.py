@@ -14,6 +14,7 @@ from .. import design, limits
 from ..files import read_csv_exact
 from ..problem import TuningProblem
 from ..study import config as study_config
+from ..study import holdout
 from ..study.folder import StudyFolder
 from ..study.planning import PAPER_ORDER
 from ..study.results import EVALUATION_COLUMNS, RIDE_FACT_COLUMNS
@@ -47,6 +48,7 @@ class StudyResults:
     bests: pd.DataFrame                # one row per run, from evaluations.csv (see run_bests)
     notes: list[str] = field(default_factory=list)
     problem: TuningProblem = TuningProblem()     # as config.toml poses it (the defaults without one)
+    holdout: list[dict] = field(default_factory=list)   # holdout.csv: the bests on seeds no run rode
 
     @property
     def constraint_limits(self) -> limits.Limits:
@@ -308,7 +310,8 @@ def load_study(study_dir) -> StudyResults:
         notes.append("no runs.csv yet (the study writes it when every run is done): a run is "
                      "counted complete once it has used its budget"
                      + ("" if budget else ", which config.toml does not give"))
-    return StudyResults(directory, name, config or {}, evaluations, runs, budget, bests, notes, problem)
+    return StudyResults(directory, name, config or {}, evaluations, runs, budget, bests, notes, problem,
+                        holdout.read(directory))
 
 
 def _active_limits(best: pd.Series, problem: TuningProblem) -> str:

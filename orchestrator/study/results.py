@@ -88,7 +88,7 @@ def point_of_row(row: dict, tags, duration: float) -> PointResult:
 _INTEGERS = {"trial", "seed", "call", "batch", "best_call", "calls", "distinct_points",
              "simulated_points", "failed_calls"}
 _BOOLEANS = {"failed", "cached", "plausible"}
-_TEXT = {"run_id", "optimizer", "failed_seeds", "reason", "implausible_reasons"}
+_TEXT = {"run_id", "optimizer", "failed_seeds", "reason", "implausible_reasons", "holdout_seeds"}
 
 
 def _format(value) -> str:

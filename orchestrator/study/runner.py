@@ -13,9 +13,10 @@ checks that the folder's config.toml is still the one the rows were made with (i
 fingerprint, recorded at creation) and that the rows fit it, so results are never mixed.
 One process at a time runs a study: it holds DIR/.lock (flock) while it runs.
 
-When the runs are done the study traces each weighting's best and sweeps each parameter
-around it (study/sensitivity.py, reports/sensitivity_<weighting>.csv): those points are
-scored on the same pool but are no objective calls, and never rows of the CSVs above.
+When the runs are done the study traces each weighting's best, scores it on holdout seeds
+(study/holdout.py, holdout.csv) and sweeps each parameter around it (study/sensitivity.py,
+reports/sensitivity_<weighting>.csv): those points are scored on the same pool but are no
+objective calls, and never rows of the CSVs above.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from ..optimizers import BudgetedSearch
 from ..sim import tasks
 from ..sim.outcomes import PointResult, failed_point, unphysical_point
 from . import config as study_config
-from . import results, sensitivity
+from . import holdout, results, sensitivity
 from .folder import StudyFolder
 from .planning import RunSpec, runs_of, search_of
 from .progress import StudyProgress
@@ -352,6 +353,7 @@ class Study:
         summary = [self._run_row(run) for run in runs.values()]
         results.write_rows(self.directory / "runs.csv", results.RUN_COLUMNS, summary)
         self._trace_best(summary, executor)
+        self._score_holdout(summary, executor)
         if self.config["study"].get("sensitivity", True):
             self._sweep_bests(summary, executor)
         return summary
@@ -391,6 +393,12 @@ class Study:
             traced = executor.submit(tasks.trace_in_worker, x, seed, TRACE_INTERVAL)
             static = executor.submit(tasks.static_in_worker, x)
             results.write_best_trace(self.folder.traces_dir, weights, seed, traced.result(), static.result())
+
+    def _score_holdout(self, summary: list[dict], executor: Executor) -> None:
+        """holdout.csv: each weighting's best ridden on the holdout seeds (study/holdout.py)."""
+        seeds = self.problem.holdout_seeds
+        holdout.score_bests(self.directory, self._weighting_bests(summary), self.problem,
+                            lambda points: tasks.evaluate_points(executor, points, seeds=seeds))
 
     def _sweep_bests(self, summary: list[dict], executor: Executor) -> None:
         """reports/sensitivity_<weighting>.csv around each weighting's best that has none yet (a
