@@ -77,8 +77,8 @@ def test_file_overrides_defaults(tmp_path):
     ("[constraints]\nbounds.k2 = 40.0\n", "constraints.bounds.k2 must be a pair [lo, hi] in kN/m"),
     ("[constraints]\nbounds.k2 = [-5, 131]\n", "constraints.bounds.k2 = [-5, 131]: k2 must be > 0 (a design "
                                               "with k2 <= 0 is unphysical), so lo must be > 0"),
-    ("[plausibility]\nbounds.b_RL = [0.0, 1.0]\n", "plausibility.bounds.b_RL = [0.0, 1.0]: b_RL must be > 0"),
-    ("[constraints]\nbounds.v_cross_C = [-3.0, 0.5]\n", "constraints.bounds.v_cross_C = [-3.0, 0.5]: v_cross_C "
+    ("[plausibility]\nbounds.b_RL = [0.0, 1.0]\n", "plausibility.bounds.b_RL = [0, 1]: b_RL must be > 0"),
+    ("[constraints]\nbounds.v_cross_C = [-3.0, 0.5]\n", "constraints.bounds.v_cross_C = [-3, 0.5]: v_cross_C "
                                                         "must be < 0 (a design with v_cross_C >= 0 is unphysical), "
                                                         "so hi must be < 0"),
     ("[constraints]\nbounds = [40.0, 150.0]\n", "constraints.bounds must be a table of parameter = [lo, hi]"),
@@ -191,9 +191,10 @@ def test_vector_and_matrix_hyperparameters_are_settable(tmp_path):
     assert np.array_equal(config.search_of(c, nms).ask(), simplex)
 
 
-def test_a_saved_study_keeps_weightings_that_do_not_sum_to_one(tmp_path):
-    """The shares rule is for new studies: a study saved before it still opens as it ran."""
+def test_a_saved_study_keeps_weightings_and_bounds_that_newer_rules_refuse(tmp_path):
+    """The shares and sign rules are for new studies: a study saved before them opens as it ran."""
     path = tmp_path / "config.toml"
-    path.write_text("[study]\nweightings = [[0.6, 0.6]]\n")
-    assert config.load_saved(path)["study"]["weightings"] == [[0.6, 0.6]]
+    path.write_text("[study]\nweightings = [[0.6, 0.6]]\n[constraints]\nbounds.k2 = [-5.0, 131.0]\n")
+    saved = config.load_saved(path)
+    assert saved["study"]["weightings"] == [[0.6, 0.6]] and saved["constraints"]["bounds"]["k2"] == [-5.0, 131.0]
     assert config.load(None, {"study.weightings": [[0.25, 0.75], [0.1, 0.9]]})["study"]["weightings"][1] == [0.1, 0.9]

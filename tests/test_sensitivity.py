@@ -55,8 +55,11 @@ def test_k2_spans_the_constraint_bounds_and_dampers_half_to_one_and_a_half():
     assert min(found["b_RL"]) == pytest.approx(0.5 * TUNED[3]) and max(found["b_RL"]) == pytest.approx(1.5 * TUNED[3])
 
 
-def test_a_bound_reaching_past_zero_gives_no_unphysical_point():
-    problem = config.problem_of(config.load(None, {"constraints.bounds": {"b_RH": [-1.0, 2.0]}}))
+def test_a_bound_reaching_past_zero_gives_no_unphysical_point(tmp_path):
+    """A new config refuses such a bound, a study saved before that rule may have one."""
+    saved = tmp_path / "config.toml"
+    saved.write_text("[constraints]\nbounds.b_RH = [-1.0, 2.0]\n")
+    problem = config.problem_of(config.load_saved(saved))
     [sweep] = [s for s in sensitivity.sweeps(TUNED, problem) if s.parameter == "b_RH"]
     assert min(sweep.values) > 0 and max(sweep.values) == 2.0 and len(sweep.values) >= 9
 

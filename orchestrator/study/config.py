@@ -271,20 +271,8 @@ def _parameter_bounds(key, value):
         lo, hi = (any_number(f"{where}[{i}]", v) for i, v in enumerate(pair))
         if lo >= hi:
             raise ConfigError(f"{where} = {pair!r}: lo must be below hi")
-        _check_sign(where, name, pair, lo, hi)
         cleaned[name] = [lo, hi]
     return cleaned
-
-
-def _check_sign(where: str, name: str, pair, lo: float, hi: float) -> None:
-    """Bounds lie on the side of zero the parameter's sign constraint allows (design.PARAMETERS)."""
-    sign = design.PARAMETERS[design.NAMES.index(name)].sign
-    if sign > 0 and lo <= 0:
-        raise ConfigError(f"{where} = {pair!r}: {name} must be > 0 (a design with {name} <= 0 is unphysical), "
-                          f"so lo must be > 0")
-    if sign < 0 and hi >= 0:
-        raise ConfigError(f"{where} = {pair!r}: {name} must be < 0 (a design with {name} >= 0 is unphysical), "
-                          f"so hi must be < 0")
 
 
 def _limits_schema(defaults: limits.Limits) -> dict[str, tuple[Any, Callable]]:
@@ -537,14 +525,34 @@ def load(path: str | Path | None, overrides: dict | None = None, saved: bool = F
     if saved:
         return resolve_saved(given)
     resolved = resolve(given)
-    _check_weightings_sum_to_one(resolved["study"]["weightings"])
+    _check_rules_of_new_studies(resolved)
     return resolved
+
+
+def _check_rules_of_new_studies(c: dict) -> None:
+    """Rules made after studies were saved with values they refuse: a new config keeps them,
+    a saved study (load_saved) opens as it ran."""
+    _check_weightings_sum_to_one(c["study"]["weightings"])
+    for section in ("constraints", "plausibility"):
+        for name, (lo, hi) in c[section]["bounds"].items():
+            _check_sign(f"{section}.bounds.{name}", name, lo, hi)
+
+
+def _check_sign(where: str, name: str, lo: float, hi: float) -> None:
+    """Bounds lie on the side of zero the parameter's sign constraint allows (design.PARAMETERS)."""
+    sign = design.PARAMETERS[design.NAMES.index(name)].sign
+    pair = f"[{lo:g}, {hi:g}]"
+    if sign > 0 and lo <= 0:
+        raise ConfigError(f"{where} = {pair}: {name} must be > 0 (a design with {name} <= 0 is unphysical), "
+                          f"so lo must be > 0")
+    if sign < 0 and hi >= 0:
+        raise ConfigError(f"{where} = {pair}: {name} must be < 0 (a design with {name} >= 0 is unphysical), "
+                          f"so hi must be < 0")
 
 
 def _check_weightings_sum_to_one(pairs) -> None:
     """A new study's weightings are shares: w_gf + w_rc = 1, so that a score of one weighting is
-    on the scale of GF and RC and its label says what it weighs. (A study saved before this
-    rule keeps the weightings it ran under.)"""
+    on the scale of GF and RC and its label says what it weighs."""
     for i, (w_gf, w_rc) in enumerate(pairs):
         if not math.isclose(w_gf + w_rc, 1.0, rel_tol=0.0, abs_tol=1e-12):
             total = w_gf + w_rc
