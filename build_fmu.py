@@ -46,6 +46,12 @@ def c_sources(fmi_version: int = 2) -> list[str]:
 DEMO_TERRAIN = "demo_terrain.csv"
 DEMO_TERRAIN_SEED = 1
 CFLAGS = ["-std=c11", "-O2", "-Wall", "-Wextra", "-ffp-contract=off"]
+# The FMU's shared object exports the FMI functions alone: the core's functions are hidden,
+# and the FMI headers declare each fmi2*/fmi3* function with FMI2_Export / FMI3_Export
+# (visibility "default"), so those stay. Only the FMU gets this: the harnesses, the fuzz
+# targets and bench/c_loop.c link the sources into executables, and a test loads
+# terrain_table.c alone as a library.
+FMU_CFLAGS = ["-fvisibility=hidden"]
 
 # Base-unit exponents (kg, m, s) of every unit variables.def uses.
 UNITS = {
@@ -494,7 +500,8 @@ def build(output: Path | None = None, compiler: str | None = None, check: bool =
         scratch = Path(scratch)
         write_guid_header(scratch, guid)
         binary = compile_c([SOURCE_DIR / s for s in sources], scratch / (MODEL_IDENTIFIER + extension),
-                           [SOURCE_DIR, scratch, fmi_headers(fmi_version)], shared=True, compiler=compiler)
+                           [SOURCE_DIR, scratch, fmi_headers(fmi_version)], shared=True, compiler=compiler,
+                           extra_flags=FMU_CFLAGS)
         description = (model_description(info, guid) if fmi_version == 2
                        else model_description_fmi3(info, guid))
         files = {

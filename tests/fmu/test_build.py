@@ -1,6 +1,8 @@
 """build_fmu.py's product: a valid FMU that other FMI tools run as they are."""
 from __future__ import annotations
 
+import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -47,6 +49,28 @@ def test_fmu_carries_sources_resources_and_binary(fmu_path):
     assert {f"sources/{s}" for s in build_fmu.C_SOURCES} <= names
     assert {"sources/variables.def", "sources/guid.h", "resources/demo_terrain.csv"} <= names
     assert any(n.startswith("binaries/") for n in names)
+
+
+def exported_symbols(fmu, directory) -> set[str]:
+    """What `nm -D --defined-only` lists for the FMU's binary."""
+    with zipfile.ZipFile(fmu) as archive:
+        (binary,) = [n for n in archive.namelist() if n.startswith("binaries/")]
+        archive.extract(binary, directory)
+    listing = subprocess.run(["nm", "-D", "--defined-only", str(directory / binary)], capture_output=True,
+                             text=True, check=True).stdout
+    return {line.split()[-1] for line in listing.splitlines() if line.strip()}
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="nm (binutils) is not installed")
+@pytest.mark.parametrize("version", [2, 3])
+def test_only_the_fmi_functions_are_exported(fmu_path, fmu3_path, tmp_path, version):
+    """The core (instance_*, fmu_state_*, dopri5_*, ...) is hidden; every function the FMI
+    header declares is exported, and nothing else."""
+    exported = exported_symbols(fmu_path if version == 2 else fmu3_path, tmp_path)
+    header = (build_fmu.fmi_headers(version) / f"fmi{version}Functions.h").read_text()
+    declared = set(re.findall(rf"FMI{version}_Export\s+\w+TYPE\s+(fmi{version}\w+)\s*;", header))
+    assert len(declared) > 40
+    assert exported == declared, (sorted(exported - declared), sorted(declared - exported))
 
 
 @pytest.mark.slow
