@@ -99,16 +99,23 @@ class ModelInfo:
     states: list[tuple[str, str]] = field(default_factory=list)   # (state, its derivative)
     event_indicators: list[str] = field(default_factory=list)
     independent: Variable | None = None                           # FMI 3.0's time
+    fmi3_descriptions: dict[str, str] = field(default_factory=dict)   # where FMI 3.0's differs
 
     def by_name(self) -> dict[str, Variable]:
         return {v.name: v for v in self.variables}
 
 
 _ENTRY = re.compile(r"^(REAL_PARAMETER|INTEGER_PARAMETER|STRING_PARAMETER|REAL_INPUT|REAL_OUTPUT|"
-                    r"INTEGER_OUTPUT|INDEPENDENT|CONTINUOUS_STATE|EVENT_INDICATOR|DEFAULT_EXPERIMENT)"
+                    r"INTEGER_OUTPUT|INDEPENDENT|CONTINUOUS_STATE|EVENT_INDICATOR|DEFAULT_EXPERIMENT|"
+                    r"FMI3_DESCRIPTION)"
                     r"\s*\((.*)\)\s*$")
 _ARGUMENT = re.compile(r'\s*("(?:[^"\\]|\\.)*"|[^,]+?)\s*(?:,|$)')
-_BOUNDS = {"ANY": {}, "POSITIVE": {"min": "0"}, "NONNEGATIVE": {"min": "0"}, "NEGATIVE": {"max": "0"}}
+# The declared bounds of variables.def's bound column; the FMU accepts exactly these values,
+# the bound included (fmu_src/variables.c within_bound). A positive parameter's min is the
+# smallest positive normal double, so that zero is outside the declared range.
+_SMALLEST_POSITIVE = repr(sys.float_info.min)            # 2.2250738585072014e-308
+_BOUNDS = {"ANY": {}, "POSITIVE": {"min": _SMALLEST_POSITIVE}, "NONNEGATIVE": {"min": "0"},
+           "NEGATIVE": {"max": "-" + _SMALLEST_POSITIVE}}
 
 
 def _arguments(text: str) -> list[str]:
@@ -133,6 +140,9 @@ def parse_variables(path: Path = SOURCE_DIR / "variables.def") -> ModelInfo:
             elif kind == "EVENT_INDICATOR":
                 (variable,) = args
                 info.event_indicators.append(variable)
+            elif kind == "FMI3_DESCRIPTION":
+                name, description = args
+                info.fmi3_descriptions[name] = description
             elif kind == "INDEPENDENT":
                 name, vr, unit, description = args
                 info.independent = Variable(kind, name, int(vr), description, unit=unit)
@@ -153,6 +163,9 @@ def _check_model_exchange(path: Path, info: ModelInfo) -> None:
         raise BuildError(f"{path}: value references are not unique")
     by_name = info.by_name()
     named = [name for pair in info.states for name in pair] + info.event_indicators
+    for name in info.fmi3_descriptions:
+        if name not in by_name:
+            raise BuildError(f"{path}: FMI3_DESCRIPTION of '{name}', which is not a variable")
     for name in named:
         if name not in by_name or by_name[name].kind != "REAL_OUTPUT":
             raise BuildError(f"{path}: '{name}' (a state, derivative or event indicator) is not a Real output")
@@ -271,6 +284,7 @@ def model_description_fmi3(info: ModelInfo, token: str) -> bytes:
                                          "variability": "continuous", "unit": time.unit})
     for v in info.variables:
         element = _fmi3_variable(v)
+        element.set("description", info.fmi3_descriptions.get(v.name, v.description))
         if v.name in derivative_of:
             element.set("derivative", str(by_name[derivative_of[v.name]].value_reference))
         variables.append(element)
@@ -369,17 +383,22 @@ def variables_markdown(info: ModelInfo) -> str:
     lines = ["# QuarterBike FMU variables", "",
              "Generated from `fmu_src/variables.def` by `python build_fmu.py --docs docs/fmu_variables.md`;",
              "a test keeps this file equal to the list. Parameters are `fixed`: set them before",
-             "initialization (after `fmi2Reset` for a new run).", "",
-             "| name | causality | type | unit | start | description |", "|---|---|---|---|---|---|"]
+             "initialization (after `fmi2Reset` for a new run). A parameter accepts exactly the values",
+             "from its min to its max, both included (docs/fmi.md, Parameter bounds).", "",
+             "| name | causality | type | unit | start | min | max | description |",
+             "|---|---|---|---|---|---|---|---|"]
     for v in info.variables:
         start = "" if v.start is None else (f'"{v.start}"' if v.type_name == "String" else _number(v.start))
-        lines.append(f"| `{v.name}` | {v.causality} | {v.type_name} | {v.unit or ''} | {start} | {v.description} |")
+        low, high = v.attributes.get("min", ""), v.attributes.get("max", "")
+        lines.append(f"| `{v.name}` | {v.causality} | {v.type_name} | {v.unit or ''} | {start} | {low} | {high} "
+                     f"| {v.description} |")
     experiment = ", ".join(f"{k} {_number(v)}" for k, v in info.default_experiment.items())
     time = info.independent
     lines += ["", f"DefaultExperiment: {experiment}.", "",
               f"FMI 3.0 adds the independent variable `{time.name}` (Float64, {time.unit}, value reference "
               f"{time.value_reference}); every other variable keeps its name and value reference, Reals as "
-              "Float64 and Integers as Int32.", "",
+              "Float64 and Integers as Int32.",
+              *[f"Its description of `{name}`: {text}." for name, text in info.fmi3_descriptions.items()], "",
               "## Model Exchange", "",
               "Continuous states, in the order of the state vector, each with the output that is its "
               "derivative:", "", "| # | state | derivative |", "|---|---|---|"]

@@ -31,7 +31,9 @@ typedef struct {
 /* Parameters at their start values. */
 void parameters_set_defaults(Parameters *p);
 
-/* The bound column of variables.def: what a Real parameter must satisfy besides being finite. */
+/* The bound column of variables.def: what a Real parameter must satisfy besides being
+ * finite, the declared min or max included. POSITIVE: >= DBL_MIN; NONNEGATIVE: >= 0;
+ * NEGATIVE: <= -DBL_MIN. */
 typedef enum { ANY, POSITIVE, NONNEGATIVE, NEGATIVE } Bound;
 int within_bound(double value, Bound bound);
 const char *bound_text(Bound bound);   /* the whole requirement, finiteness included */

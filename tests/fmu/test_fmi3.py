@@ -11,7 +11,9 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pandas as pd
 import pytest
-from fmpy import read_model_description
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 
 import build_fmu
@@ -169,3 +171,69 @@ def test_fmi3_sources_compile_on_their_own_with_fmpy(fmu3_path, tmp_path):
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert np.isfinite(pd.read_csv(out)["int_a1_sq"].iloc[-1])
+
+
+# ---- What a strict importer relies on, through FMI 3.0 ---------------------------------------
+
+class Logged:
+    """An FMI 3.0 instance of either interface with its log kept: (status, category, message)."""
+
+    def __init__(self, fmu3_path, directory, interface):
+        description = read_model_description(str(fmu3_path))
+        self.variables = {v.name: v for v in description.modelVariables}
+        self.messages = []
+        kind = FMU3Model if interface == "ModelExchange" else FMU3Slave
+        self.fmu = kind(guid=description.guid, unzipDirectory=extract(str(fmu3_path), str(directory)),
+                        modelIdentifier="QuarterBike", instanceName="logged")
+        self.fmu.instantiate(logMessage=self._log)
+
+    def _log(self, environment, status, category, message):
+        self.messages.append((status, category.decode(), message.decode()))
+
+    def status(self, function, *args, **kwargs) -> int:
+        try:
+            function(*args, **kwargs)
+        except FMICallException as error:
+            return error.status
+        return 0
+
+    def set(self, name, value) -> int:
+        v = self.variables[name]
+        setter = self.fmu.setFloat64 if v.type == "Float64" else self.fmu.setInt32
+        return self.status(setter, [v.valueReference], [value])
+
+    def free(self):
+        self.fmu.freeInstance()
+
+
+@pytest.fixture
+def logged(fmu3_path, tmp_path):
+    made = []
+
+    def make(interface="CoSimulation"):
+        made.append(Logged(fmu3_path, tmp_path / f"logged{len(made)}", interface))
+        return made[-1]
+
+    yield make
+    for instance in made:
+        instance.free()
+def test_fmi3_every_declared_bound_is_accepted_and_the_value_just_outside_refused(fmu3_path, logged):
+    from .test_interface import bound_cases
+    cs = logged()
+    cases = list(bound_cases(fmu3_path))
+    assert len(cases) >= 20
+    for name, key, text, bound, outside in cases:
+        assert cs.set(name, bound) == 0, (name, key, text)
+        if outside is not None:
+            assert cs.set(name, outside) == 3, (name, key, outside)
+            assert text in cs.messages[-1][2]
+
+
+def test_fmi3_y_ground_names_no_fmi2_function(fmu_path, fmu3_path):
+    fmi2 = {v.name: v.description for v in read_model_description(str(fmu_path)).modelVariables}
+    fmi3 = {v.name: v.description for v in read_model_description(str(fmu3_path)).modelVariables}
+    assert "fmi2SetRealInputDerivatives" in fmi2["y_ground"]
+    assert "fmi2" not in fmi3["y_ground"] and "held over each step" in fmi3["y_ground"]
+    assert not any("fmi2" in text for text in fmi3.values())
+    assert {n: t for n, t in fmi3.items() if n != "y_ground" and n in fmi2} == \
+           {n: t for n, t in fmi2.items() if n != "y_ground"}

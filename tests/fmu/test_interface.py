@@ -3,7 +3,10 @@ independent instances. Every misuse must return fmi2Error with a message, never 
 from __future__ import annotations
 
 import ctypes
+import math
 import os
+import zipfile
+from xml.etree import ElementTree as ET
 
 import pytest
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
@@ -217,3 +220,57 @@ def test_missing_memory_callbacks_are_refused(unzipped):
     with pytest.raises(Exception, match="Failed to instantiate"):
         slave.instantiate(callbacks=fmi2CallbackFunctions())
     slave.freeLibrary()
+
+
+# ---- What a strict importer relies on ---------------------------------------------------
+
+def declared_bounds(fmu_path) -> list[tuple[str, str, str, str]]:
+    """(name, type, 'min' or 'max', the bound's text) of every bound modelDescription.xml declares."""
+    root = ET.fromstring(zipfile.ZipFile(fmu_path).read("modelDescription.xml"))
+    bounds = []
+    for variable in root.find("ModelVariables"):
+        typed = variable[0] if variable.tag == "ScalarVariable" else variable    # FMI 2.0 nests the type
+        kind = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer"}.get(typed.tag)
+        bounds += [(variable.get("name"), kind, key, typed.get(key)) for key in ("min", "max") if key in typed.attrib]
+    return bounds
+
+
+INT32 = (-2**31, 2**31 - 1)
+
+
+def bound_cases(fmu_path):
+    """Each declared bound: the bound (accepted) and the value just outside it (refused)."""
+    for name, kind, key, text in declared_bounds(fmu_path):
+        inward = -math.inf if key == "min" else math.inf
+        if kind == "Real":
+            yield name, key, text, float(text), math.nextafter(float(text), inward)
+        else:
+            outside = int(text) - 1 if key == "min" else int(text) + 1
+            yield name, key, text, int(text), outside if INT32[0] <= outside <= INT32[1] else None
+
+
+def test_every_declared_bound_is_accepted_and_the_value_just_outside_refused(fmu_path, instance):
+    inst = instance()
+    cases = list(bound_cases(fmu_path))
+    assert len(cases) >= 20                                  # every parameter declares a bound
+    problems = []
+    for name, key, text, bound, outside in cases:
+        if inst.set(**{name: bound}) != OK:
+            problems.append(f"{name} = its {key} {text} refused")
+        if outside is None:
+            continue
+        before = len(inst.messages)
+        if inst.set(**{name: outside}) != ERROR:
+            problems.append(f"{name} = {outside!r}, outside its {key} {text}, accepted")
+        elif text not in inst.messages[before][2]:
+            problems.append(f"the refusal of {name} = {outside!r} does not name {key} {text}: "
+                            f"{inst.messages[before][2]}")
+    assert problems == []
+
+
+def test_zero_is_accepted_where_the_minimum_is_zero(fmu_path, instance, terrain_csv):
+    zero_allowed = {name for name, kind, key, text in declared_bounds(fmu_path) if key == "min" and text == "0"}
+    assert zero_allowed == {"b_RH", "b_RL", "b_CL", "b_CH", "g", "spring_length", "start_mode"}
+    inst = instance()
+    assert inst.start(terrain_file=str(terrain_csv[0]), spring_length=0.0, b_RL=0.0, b_CH=0.0) == OK
+    assert inst.step(0.0, 1.0) == OK and math.isfinite(inst.get("int_a1_sq"))
