@@ -139,6 +139,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[])
 {
+    if (instance_co_simulation_only(IN, "fmi2GetRealOutputDerivatives")) return fmi2Error;
     if (instance_check(IN, "fmi2GetRealOutputDerivatives", AFTER_INSTANTIATION, nvr,
                        (const void *const[]){vr, order, value}, 3)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
@@ -165,20 +166,28 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
+    if (instance_co_simulation_only(IN, "fmi2CancelStep")) return fmi2Error;
     return S(instance_unsupported(IN, "fmi2CancelStep", "doStep never runs asynchronously"));
+}
+
+/* The fmi2Get*Status functions are Co-Simulation's: the entry check of each. */
+static int status_refused(fmi2Component c, const char *function, const void *value)
+{
+    return instance_co_simulation_only(IN, function)
+        || instance_check(IN, function, AFTER_INSTANTIATION, 1, (const void *const[]){value}, 1);
 }
 
 static fmi2Status status_unavailable(fmi2Component c, const char *function)
 {
-    if (instance_check(IN, function, AFTER_INSTANTIATION, 0, NULL, 0)) return fmi2Error;
+    if (instance_co_simulation_only(IN, function)
+        || instance_check(IN, function, AFTER_INSTANTIATION, 0, NULL, 0)) return fmi2Error;
     instance_log(IN, STATUS_DISCARD, "%s: this status is not available", function);
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    if (instance_check(IN, "fmi2GetStatus", AFTER_INSTANTIATION, 1, (const void *const[]){value}, 1))
-        return fmi2Error;
+    if (status_refused(c, "fmi2GetStatus", value)) return fmi2Error;
     if (s != fmi2DoStepStatus) return status_unavailable(c, "fmi2GetStatus");
     *value = instance_step_failed(IN) ? fmi2Discard : fmi2OK;
     return fmi2OK;
@@ -186,8 +195,7 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    if (instance_check(IN, "fmi2GetRealStatus", AFTER_INSTANTIATION, 1, (const void *const[]){value}, 1))
-        return fmi2Error;
+    if (status_refused(c, "fmi2GetRealStatus", value)) return fmi2Error;
     if (s != fmi2LastSuccessfulTime) return status_unavailable(c, "fmi2GetRealStatus");
     return S(instance_last_successful_time(IN, "fmi2GetRealStatus", value));
 }
@@ -200,8 +208,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    if (instance_check(IN, "fmi2GetBooleanStatus", AFTER_INSTANTIATION, 1, (const void *const[]){value}, 1))
-        return fmi2Error;
+    if (status_refused(c, "fmi2GetBooleanStatus", value)) return fmi2Error;
     if (s != fmi2Terminated) return status_unavailable(c, "fmi2GetBooleanStatus");
     /* After a discarded step the slave cannot go on: it asks the master to stop. */
     *value = instance_step_failed(IN) ? fmi2True : fmi2False;

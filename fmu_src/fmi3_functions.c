@@ -382,6 +382,7 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance)
 {
+    if (instance_co_simulation_only(IN, "fmi3EnterStepMode")) return fmi3Error;
     return UNSUPPORTED("fmi3EnterStepMode", "Co-Simulation runs without Event Mode");
 }
 
@@ -389,6 +390,7 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueRefere
                                     const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
 {
     (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
+    if (instance_co_simulation_only(IN, "fmi3GetOutputDerivatives")) return fmi3Error;
     return UNSUPPORTED("fmi3GetOutputDerivatives", "output derivatives are not provided");
 }
 
@@ -485,6 +487,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     const void *const outputs[] = {eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime};
+    if (instance_co_simulation_only(IN, "fmi3DoStep")) return fmi3Error;
     if (instance_check(IN, "fmi3DoStep", PHASE_STEP_COMPLETE, 1, outputs, 4)) return fmi3Error;
     const Status status = instance_do_step(IN, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = *earlyReturn = fmi3False;

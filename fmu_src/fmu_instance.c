@@ -554,12 +554,8 @@ Status instance_no_variables(Instance *in, const char *function, unsigned allowe
 Status instance_set_input_slopes(Instance *in, const char *function, const uint32_t vr[],
                                  size_t n, const int order[], const double value[])
 {
+    if (instance_co_simulation_only(in, function)) return STATUS_ERROR;
     CHECK(function, BEFORE_START | PHASE_STEP_COMPLETE, n, vr, order, value);
-    if (in->interface != INTERFACE_CO_SIMULATION) {
-        instance_log(in, STATUS_ERROR, "%s: a Co-Simulation function, but this instance is Model "
-                     "Exchange (the host sets y_ground at each time instead)", function);
-        return STATUS_ERROR;
-    }
     for (size_t i = 0; i < n; i++) {
         if (vr[i] != VR_y_ground) return unknown_reference(in, function, vr[i]);
         if (order[i] < 1 || !isfinite(value[i])) {
@@ -583,8 +579,19 @@ Status instance_unsupported(Instance *in, const char *function, const char *what
 
 /* ---- Co-Simulation ----------------------------------------------------------------- */
 
+/* Asked before the phase, so that the message names the real mistake (a Model Exchange
+ * instance is never in a Co-Simulation phase). A null instance is left to CHECK. */
+int instance_co_simulation_only(Instance *in, const char *function)
+{
+    if (!in || in->interface == INTERFACE_CO_SIMULATION) return 0;
+    instance_log(in, STATUS_ERROR, "%s: a Co-Simulation function, but this instance is Model "
+                 "Exchange", function);
+    return 1;
+}
+
 Status instance_do_step(Instance *in, const char *function, double current_time, double step)
 {
+    if (instance_co_simulation_only(in, function)) return STATUS_ERROR;
     CHECK(function, PHASE_STEP_COMPLETE, 0, NULL);
     Simulation *sim = &in->s.sim;
     const double t = sim->solver.t;

@@ -69,7 +69,10 @@ Status instance_set_input_slopes(Instance *in, const char *function, const uint3
                                  size_t n, const int order[], const double value[]);
 Status instance_unsupported(Instance *in, const char *function, const char *what);
 
-/* Co-Simulation. */
+/* Co-Simulation. A Model Exchange instance refuses the Co-Simulation functions: the
+ * layers ask instance_co_simulation_only (1: refused and logged) for those the core does
+ * not implement. */
+int instance_co_simulation_only(Instance *in, const char *function);
 Status instance_do_step(Instance *in, const char *function, double current_time, double step);
 Status instance_last_successful_time(Instance *in, const char *function, double *time);
 int instance_step_failed(const Instance *in);

@@ -344,7 +344,11 @@ static void model_exchange_misuse(void)
     EXPECT(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0), fmi3OK);
     EXPECT(fmi3GetContinuousStates(c, x, ME_STATES + 1), fmi3Error);
     EXPECT(fmi3ExitInitializationMode(c), fmi3OK);
+    const long before = messages;
     EXPECT(step(c, 0.0, 0.1, &reached), fmi3Error);                              /* Co-Simulation */
+    EXPECT(fmi3EnterStepMode(c), fmi3Error);
+    EXPECT(fmi3GetOutputDerivatives(c, NULL, 0, NULL, NULL, 0), fmi3Error);
+    CHECK(messages == before + 3);                                               /* each logged */
     EXPECT(fmi3SetContinuousStates(c, x, ME_STATES), fmi3Error);                 /* event mode */
     EXPECT(fmi3UpdateDiscreteStates(c, &a, NULL, &d, &e, &f, &next), fmi3Error);
     event_update(c);

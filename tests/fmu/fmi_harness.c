@@ -247,12 +247,16 @@ static fmi2Component running_on_input(int version)
 }
 
 /* Use a restored state as its interface does: any status is fine, a crash or a leak is not. */
-static void use_restored(fmi2Component c)
+static void use_restored(fmi2Component c, Interface interface)
 {
     fmi2Real time, der[ME_STATES], z[EVENT_INDICATORS];
     fmi2EventInfo info;
-    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
-    fmi2DoStep(c, time, 0.01, fmi2True);   /* may discard: the flip can be unphysical */
+    if (interface == INTERFACE_CO_SIMULATION) {
+        EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
+        fmi2DoStep(c, time, 0.01, fmi2True);   /* may discard: the flip can be unphysical */
+    } else {
+        EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2Error);  /* CS only */
+    }
     fmi2GetDerivatives(c, der, ME_STATES);  /* Model Exchange states; errors elsewhere */
     fmi2GetEventIndicators(c, z, EVENT_INDICATORS);
     fmi2NewDiscreteStates(c, &info);
@@ -281,7 +285,7 @@ static void flipped_serialized_states(fmi2Component c, fmi2FMUstate good, Interf
                 /* The interface field may flip to the other one, which this instance refuses. */
                 if (accepted->snapshot.interface == interface) {
                     EXPECT(fmi2SetFMUstate(c, bad), fmi2OK);
-                    use_restored(c);
+                    use_restored(c, interface);
                 } else {
                     EXPECT(fmi2SetFMUstate(c, bad), fmi2Error);
                 }
@@ -507,6 +511,24 @@ static void model_exchange_misuse(void)
     EXPECT(fmi2SetTime(c, INFINITY), fmi2Error);
     EXPECT(fmi2CompletedIntegratorStep(c, fmi2True, NULL, &terminate), fmi2Error);
     EXPECT(fmi2GetEventIndicators(c, z, EVENT_INDICATORS + 1), fmi2Error);
+
+    /* The Co-Simulation functions, each refused by a Model Exchange instance. */
+    fmi2Status status;
+    fmi2Real real;
+    fmi2Integer integer;
+    fmi2Boolean boolean;
+    fmi2String string;
+    const long before = messages;
+    EXPECT(fmi2GetStatus(c, fmi2DoStepStatus, &status), fmi2Error);
+    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &real), fmi2Error);
+    EXPECT(fmi2GetIntegerStatus(c, fmi2DoStepStatus, &integer), fmi2Error);
+    EXPECT(fmi2GetBooleanStatus(c, fmi2Terminated, &boolean), fmi2Error);
+    EXPECT(fmi2GetStringStatus(c, fmi2PendingStatus, &string), fmi2Error);
+    EXPECT(fmi2DoStep(c, 0.0, 0.1, fmi2True), fmi2Error);
+    EXPECT(fmi2CancelStep(c), fmi2Error);
+    EXPECT(fmi2SetRealInputDerivatives(c, &slope_vr, 1, &order, &slope), fmi2Error);
+    EXPECT(fmi2GetRealOutputDerivatives(c, &slope_vr, 1, &order, &real), fmi2Error);
+    CHECK(messages - before == 9);                                            /* each logged */
 
     /* States do not cross interfaces. */
     fmi2FMUstate me_state = NULL, cs_state = NULL, moved = NULL;

@@ -6,7 +6,7 @@ import math
 import struct
 
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
     fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
@@ -22,23 +22,27 @@ class Unzipped:
         self.directory = extract(str(fmu_path), str(directory))
         self.variables = {v.name: v for v in self.description.modelVariables}
 
-    def instance(self, name="test", logging_on=False, resource_location=None) -> "Instance":
-        return Instance(self, name, logging_on, resource_location)
+    def instance(self, name="test", logging_on=False, resource_location=None,
+                 model_exchange=False) -> "Instance":
+        return Instance(self, name, logging_on, resource_location, model_exchange)
 
 
 class Instance:
     """resource_location (a URI) replaces the unzipped resources/: then instantiation may be
-    refused, leaving slave.component None, instead of raising."""
+    refused, leaving slave.component None, instead of raising. model_exchange makes a Model
+    Exchange instance (slave is then fmpy's FMU2Model)."""
 
-    def __init__(self, unzipped: Unzipped, name: str, logging_on: bool, resource_location=None):
+    def __init__(self, unzipped: Unzipped, name: str, logging_on: bool, resource_location=None,
+                 model_exchange=False):
         self.unzipped = unzipped
         self.messages: list[tuple[int, str, str]] = []
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.slave = FMU2Slave(guid=unzipped.description.guid, unzipDirectory=unzipped.directory,
-                               modelIdentifier="QuarterBike", instanceName=name)
+        kind = FMU2Model if model_exchange else FMU2Slave
+        self.slave = kind(guid=unzipped.description.guid, unzipDirectory=unzipped.directory,
+                          modelIdentifier="QuarterBike", instanceName=name)
         if resource_location is None:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         else:

@@ -2,6 +2,7 @@
 valid for fmpy, and its Co-Simulation bit for bit the FMI 2.0 Co-Simulation."""
 from __future__ import annotations
 
+import ctypes
 import subprocess
 import sys
 import zipfile
@@ -217,6 +218,23 @@ def logged(fmu3_path, tmp_path):
     yield make
     for instance in made:
         instance.free()
+def test_fmi3_model_exchange_refuses_the_co_simulation_functions(logged):
+    me = logged("ModelExchange")
+    me.fmu.enterInitializationMode()
+    me.fmu.exitInitializationMode()
+    dll, c = me.fmu.dll, ctypes.c_void_p(me.fmu.component)
+    flag, time = ctypes.c_bool(), ctypes.c_double()
+    calls = {"fmi3DoStep": lambda: dll.fmi3DoStep(c, ctypes.c_double(0.0), ctypes.c_double(0.1), ctypes.c_bool(True),
+                                                  *[ctypes.byref(flag)] * 3, ctypes.byref(time)),
+             "fmi3EnterStepMode": lambda: dll.fmi3EnterStepMode(c),
+             "fmi3GetOutputDerivatives": lambda: dll.fmi3GetOutputDerivatives(c, None, ctypes.c_size_t(0), None,
+                                                                              None, ctypes.c_size_t(0))}
+    for name, function in calls.items():
+        assert function() == 3, name
+        assert me.messages[-1] == (3, "logStatusError",
+                                   f"{name}: a Co-Simulation function, but this instance is Model Exchange")
+
+
 def test_fmi3_every_declared_bound_is_accepted_and_the_value_just_outside_refused(fmu3_path, logged):
     from .test_interface import bound_cases
     cs = logged()

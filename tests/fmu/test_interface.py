@@ -224,6 +224,40 @@ def test_missing_memory_callbacks_are_refused(unzipped):
 
 # ---- What a strict importer relies on ---------------------------------------------------
 
+def _status_call(function, result_type):
+    return lambda f, c: f(c, ctypes.c_int(function), ctypes.byref(result_type()))
+
+
+VR_Y_GROUND, VR_Y1 = 21, 22
+CO_SIMULATION_ONLY = {
+    "fmi2GetStatus": _status_call(0, ctypes.c_int),               # fmi2DoStepStatus
+    "fmi2GetRealStatus": _status_call(2, ctypes.c_double),        # fmi2LastSuccessfulTime
+    "fmi2GetIntegerStatus": _status_call(0, ctypes.c_int),
+    "fmi2GetBooleanStatus": _status_call(3, ctypes.c_int),        # fmi2Terminated
+    "fmi2GetStringStatus": _status_call(1, ctypes.c_char_p),      # fmi2PendingStatus
+    "fmi2DoStep": lambda f, c: f(c, ctypes.c_double(0.0), ctypes.c_double(0.1), ctypes.c_int(1)),
+    "fmi2CancelStep": lambda f, c: f(c),
+    "fmi2SetRealInputDerivatives": lambda f, c: f(c, ctypes.byref(ctypes.c_uint(VR_Y_GROUND)), ctypes.c_size_t(1),
+                                                  ctypes.byref(ctypes.c_int(1)), ctypes.byref(ctypes.c_double(0.1))),
+    "fmi2GetRealOutputDerivatives": lambda f, c: f(c, ctypes.byref(ctypes.c_uint(VR_Y1)), ctypes.c_size_t(1),
+                                                   ctypes.byref(ctypes.c_int(1)), ctypes.byref(ctypes.c_double())),
+}
+
+
+@pytest.mark.parametrize("name", list(CO_SIMULATION_ONLY))
+def test_a_model_exchange_instance_refuses_the_co_simulation_functions(instance, name):
+    assert (VR_Y_GROUND, VR_Y1) == (instance().vr("y_ground"), instance().vr("y1"))
+    me = instance(model_exchange=True)
+    assert me.start() == OK                                  # Event Mode after initialization
+    assert CO_SIMULATION_ONLY[name](getattr(me.slave.dll, name), ctypes.c_void_p(me.slave.component)) == ERROR
+    assert me.messages[-1] == (ERROR, "logStatusError",
+                               f"{name}: a Co-Simulation function, but this instance is Model Exchange")
+    cs = instance()
+    assert cs.start() == OK
+    CO_SIMULATION_ONLY[name](getattr(cs.slave.dll, name), ctypes.c_void_p(cs.slave.component))
+    assert "this instance is Model Exchange" not in cs.log_text()
+
+
 def declared_bounds(fmu_path) -> list[tuple[str, str, str, str]]:
     """(name, type, 'min' or 'max', the bound's text) of every bound modelDescription.xml declares."""
     root = ET.fromstring(zipfile.ZipFile(fmu_path).read("modelDescription.xml"))
