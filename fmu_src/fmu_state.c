@@ -272,6 +272,19 @@ static int check_phase(const Snapshot *s, char *problem, size_t size)
     return 0;
 }
 
+/* Counters are signed: one beyond the ceiling would overflow as the run counts on. */
+static int counter_ok(long count)
+{
+    return count >= 0 && (long long)count <= FMU_STATE_COUNTER_CEILING;
+}
+
+static int check_counts(const char *what, const RideEvents *ev, char *problem, size_t size)
+{
+    if (counter_ok(ev->rim_strikes) && counter_ok(ev->bottom_outs) && counter_ok(ev->top_outs)) return 0;
+    return fail(problem, size, "%s %ld/%ld/%ld are not within 0 to %lld", what, ev->rim_strikes,
+                ev->bottom_outs, ev->top_outs, FMU_STATE_COUNTER_CEILING);
+}
+
 /* The bounds fmi2SetReal and fmi2SetInteger enforce, from the same variables.def. */
 static int check_parameters(const Parameters *p, char *problem, size_t size)
 {
@@ -313,8 +326,9 @@ static int check_solver(const Dopri5 *d, int solver_version, int started, char *
     /* Zero only in a blank solver, which the next start initializes. */
     if (!(isfinite(d->previous_error) && (d->previous_error > 0.0 || (blank && d->previous_error == 0.0))))
         return fail(problem, size, "integrator error memory %g is not finite and > 0", d->previous_error);
-    if (d->n_accepted < 0 || d->n_rejected < 0)
-        return fail(problem, size, "step counters %ld/%ld are negative", d->n_accepted, d->n_rejected);
+    if (!counter_ok(d->n_accepted) || !counter_ok(d->n_rejected))
+        return fail(problem, size, "step counters %ld/%ld are not within 0 to %lld", d->n_accepted,
+                    d->n_rejected, FMU_STATE_COUNTER_CEILING);
     return 0;
 }
 
@@ -336,10 +350,7 @@ static int check_event_times(const RideEvents *ev, const Snapshot *s, char *prob
 
 static int check_events(const RideEvents *ev, const Snapshot *s, char *problem, size_t size)
 {
-    if (check_event_times(ev, s, problem, size)) return 1;
-    if (ev->rim_strikes < 0 || ev->bottom_outs < 0 || ev->top_outs < 0)
-        return fail(problem, size, "event counts %ld/%ld/%ld are negative", ev->rim_strikes,
-                    ev->bottom_outs, ev->top_outs);
+    if (check_event_times(ev, s, problem, size) || check_counts("event counts", ev, problem, size)) return 1;
     const double points[] = {ev->min_x1, ev->min_x2, ev->t, ev->x1, ev->x2};
     const char *const names[] = {"smallest x1", "smallest x2", "event time", "x1 of the last step",
                                  "x2 of the last step"};
@@ -380,9 +391,7 @@ static int check_model_exchange(const MeRun *me, char *problem, size_t size)
     if (!isfinite(me->time)) return fail(problem, size, "Model Exchange time is not finite");
     if (check_doubles_finite("Model Exchange state", me->x, ME_STATES, problem, size)) return 1;
     const RideEvents *ev = &me->events;
-    if (ev->rim_strikes < 0 || ev->bottom_outs < 0 || ev->top_outs < 0)
-        return fail(problem, size, "Model Exchange event counts %ld/%ld/%ld are negative",
-                    ev->rim_strikes, ev->bottom_outs, ev->top_outs);
+    if (check_counts("Model Exchange event counts", ev, problem, size)) return 1;
     const double points[] = {ev->min_x1, ev->min_x2, ev->t, ev->x1, ev->x2, ev->rim_time,
                              ev->bottom_time, ev->airborne_time};
     for (int i = 0; i < 8; i++)

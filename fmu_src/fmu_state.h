@@ -6,6 +6,7 @@
 #ifndef QUARTERBIKE_FMU_STATE_H
 #define QUARTERBIKE_FMU_STATE_H
 
+#include <limits.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -73,6 +74,13 @@ int fmu_state_validate(const SavedState *saved, char *problem, size_t problem_si
 /* 0 when the state's table (if any) is the table loaded in the instance (NULL: none). */
 int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
                             char *problem, size_t problem_size);
+
+/* The most a restored counter (integrator steps, ride-event entries) may be: 2^53, which
+ * no run reaches (a step per nanosecond for 104 days) and far enough below LONG_MAX
+ * (2^63 - 1) that counting on from it cannot overflow; where long has 32 bits, half of
+ * LONG_MAX. */
+#define FMU_STATE_COUNTER_CEILING \
+    ((long long)LONG_MAX < (1LL << 53) ? (long long)LONG_MAX / 2 : (1LL << 53))
 
 /* The byte form: its size is fixed for a build. */
 size_t fmu_state_serialized_size(void);

@@ -7,6 +7,7 @@
  * Usage: fmi_harness GOOD_TABLE BAD_TABLE CYCLES. Exit status 0 when every call
  * returned what it should.
  */
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -383,6 +384,32 @@ static void extreme_runs(void)
     fmi2FreeInstance(c);
 }
 
+/* ---- What a strict importer relies on ----------------------------------------------- */
+
+/* Counters at the edge of their type, in a state made by this instance: refused. */
+static void counters_at_their_limit(void)
+{
+    fmi2Component c = running_on_input(2);
+    fmi2FMUstate state = NULL;
+    EXPECT(fmi2GetFMUstate(c, &state), fmi2OK);
+    SavedState *saved = state;
+    long *const counters[] = {&saved->snapshot.sim.solver.n_accepted, &saved->snapshot.sim.solver.n_rejected,
+                              &saved->snapshot.sim.events.rim_strikes, &saved->snapshot.sim.events.top_outs,
+                              &saved->snapshot.me.events.bottom_outs};
+    for (size_t i = 0; i < sizeof counters / sizeof counters[0]; i++) {
+        const long kept = *counters[i];
+        *counters[i] = LONG_MAX;
+        EXPECT(fmi2SetFMUstate(c, state), fmi2Error);
+        *counters[i] = LONG_MIN;
+        EXPECT(fmi2SetFMUstate(c, state), fmi2Error);
+        *counters[i] = kept;
+    }
+    EXPECT(fmi2SetFMUstate(c, state), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.1, 0.1, fmi2True), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &state), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
 /* ---- Model Exchange ------------------------------------------------------------------ */
 
 static fmi2Component make_me(void)
@@ -582,6 +609,7 @@ int main(int argc, char **argv)
         model_exchange_run(argv[1]);
         model_exchange_run(NULL);
         model_exchange_misuse();
+        counters_at_their_limit();
     }
     /* Two instances alive at once. */
     fmi2Component a = make(), b = make();

@@ -171,6 +171,35 @@ def test_fields_are_checked_behind_the_checksum(instance, terrain_csv, layout, f
     assert_runs_like_a_fresh_instance(inst, instance, terrain_csv[0])
 
 
+INT64_MAX, INT64_MIN, CEILING = 2**63 - 1, -2**63, 2**53
+COUNTERS = {"n_accepted": "step counters", "n_rejected": "step counters", "rim_strikes": "event counts",
+            "bottom_outs": "event counts", "top_outs": "event counts",
+            "me_rim_strikes": "Model Exchange event counts", "me_top_outs": "Model Exchange event counts"}
+
+
+@pytest.mark.parametrize("value", [INT64_MAX, INT64_MAX - 1, CEILING + 1, INT64_MIN, INT64_MIN + 1, -1])
+@pytest.mark.parametrize("field", list(COUNTERS))
+def test_counters_beyond_the_ceiling_are_refused(instance, terrain_csv, layout, field, value):
+    """Resealed, a counter near INT64_MAX would overflow as the run counts on (undefined
+    behaviour): the state is refused, with the ceiling named."""
+    inst = running(instance, terrain_csv[0])
+    status, state = deserialize(inst, layout.patched(serialized(inst), field, value))
+    assert status == ERROR and state.value is None
+    assert f"{COUNTERS[field]} " in inst.log_text() and f"are not within 0 to {CEILING}" in inst.log_text()
+    assert_runs_like_a_fresh_instance(inst, instance, terrain_csv[0])
+
+
+def test_counters_at_the_ceiling_are_restored_and_count_on(instance, terrain_csv, layout):
+    inst = running(instance, terrain_csv[0])
+    data = layout.patched(layout.patched(serialized(inst), "n_accepted", CEILING), "top_outs", CEILING)
+    status, state = deserialize(inst, data)
+    assert status == OK and call(inst.slave.setFMUState, state) == OK
+    assert inst.step(0.5, 0.5) == OK
+    after = serialized(inst)
+    assert layout.read(after, "n_accepted") > CEILING and layout.read(after, "top_outs") >= CEILING
+    inst.slave.freeFMUState(state)
+
+
 def test_corrupted_checksum_is_named(instance, terrain_csv, layout):
     inst = running(instance, terrain_csv[0])
     status, _ = deserialize(inst, layout.patched(serialized(inst), "k1", 5000.0, reseal=False))

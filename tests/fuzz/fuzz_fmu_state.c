@@ -226,8 +226,11 @@ static void apply_specials(uint8_t *bytes, const uint8_t *data, size_t size)
 {
     const double doubles[] = {0.0, -0.0, 1.0, -1.0, NAN, INFINITY, -INFINITY, 1.7976931348623157e308,
                               2.2250738585072014e-308, 4.9e-324, 1e-15, 0.5};
+    /* Counters are signed 64-bit in the state: their extremes (INT64_MIN = 1 << 63, -1 =
+     * UINT64_MAX, INT64_MAX and its neighbours) and the ceiling 2^53 the FMU allows. */
     const uint64_t integers[] = {0, 1, 2, 6, 4, 0xFFFFFFFFu, 0x7FFFFFFFu, 0x80000000u, UINT64_MAX,
-                                 UINT64_C(1) << 63};
+                                 UINT64_C(1) << 63, INT64_MAX, INT64_MAX - 1, (UINT64_C(1) << 63) + 1,
+                                 UINT64_C(1) << 53, (UINT64_C(1) << 53) + 1};
     const size_t n_doubles = sizeof doubles / sizeof doubles[0];
     for (size_t i = 0; i + 3 <= size; i += 3) {
         const size_t at = offset_from(data + i);
