@@ -499,8 +499,11 @@ def validate(fmu: Path) -> None:
         raise BuildError("fmpy rejects the FMU:\n  " + "\n  ".join(problems))
     import numpy as np
     for interface in ("CoSimulation", "ModelExchange"):
+        # fmpy's CVode evaluates the model past the stop time, which the FMU refuses once it
+        # is defined: Model Exchange runs without one (docs/fmi.md, Stop time).
         result = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.1, fmi_type=interface,
-                              start_values={"terrain_file": DEMO_TERRAIN}, output=["y1", "int_a1_sq"])
+                              start_values={"terrain_file": DEMO_TERRAIN}, output=["y1", "int_a1_sq"],
+                              set_stop_time=interface == "CoSimulation")
         if not np.isfinite(np.array(result.tolist(), dtype=float)).all():
             raise BuildError(f"the FMU ran ({interface}) but produced NaN outputs on the demo terrain")
 

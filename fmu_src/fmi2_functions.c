@@ -70,9 +70,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    (void)stopTimeDefined;
-    (void)stopTime;
-    return S(instance_setup(IN, "fmi2SetupExperiment", toleranceDefined, tolerance, startTime));
+    return S(instance_setup(IN, "fmi2SetupExperiment", toleranceDefined, tolerance, startTime,
+                            stopTimeDefined, stopTime));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)

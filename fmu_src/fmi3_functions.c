@@ -123,9 +123,9 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
-    (void)stopTimeDefined; (void)stopTime;
     const char *function = "fmi3EnterInitializationMode";
-    const Status status = instance_setup(IN, function, toleranceDefined, tolerance, startTime);
+    const Status status = instance_setup(IN, function, toleranceDefined, tolerance, startTime,
+                                         stopTimeDefined, stopTime);
     return S(status != STATUS_OK ? status : instance_enter_initialization(IN, function));
 }
 

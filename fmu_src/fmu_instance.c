@@ -319,7 +319,7 @@ Status instance_set_debug_logging(Instance *in, const char *function, int loggin
 }
 
 Status instance_setup(Instance *in, const char *function, int tolerance_defined, double tolerance,
-                      double start_time)
+                      double start_time, int stop_time_defined, double stop_time)
 {
     CHECK(function, PHASE_INSTANTIATED, 0, NULL);
     if (tolerance_defined && !(isfinite(tolerance) && tolerance > 0.0 && tolerance < 1.0)) {
@@ -330,8 +330,15 @@ Status instance_setup(Instance *in, const char *function, int tolerance_defined,
         instance_log(in, STATUS_ERROR, "%s: start time must be finite", function);
         return STATUS_ERROR;
     }
+    if (stop_time_defined && !(isfinite(stop_time) && stop_time >= start_time)) {
+        instance_log(in, STATUS_ERROR, "%s: stop time %.17g must be finite and not before the "
+                     "start time %.17g", function, stop_time, start_time);
+        return STATUS_ERROR;
+    }
     if (tolerance_defined) in->s.sim.rtol = tolerance;
     in->s.start_time = start_time;
+    in->s.stop_time_defined = stop_time_defined != 0;
+    in->s.stop_time = stop_time_defined ? stop_time : 0.0;
     in->s.started = 0;
     return STATUS_OK;
 }
@@ -577,6 +584,30 @@ Status instance_unsupported(Instance *in, const char *function, const char *what
     return STATUS_ERROR;
 }
 
+/* ---- Stop time ---------------------------------------------------------------------- */
+
+/* How far past a defined stop time a step may end or a time be set, relative to the stop
+ * time's magnitude (at least 1 s). Masters reach the stop time by summing communication
+ * steps, which rounds: n steps of h end within about n ulp of n * h, so 10,000 steps of
+ * 1 ms land within 2e-11 s of 10 s. 1e-8 relative (1e-7 s at 10 s) covers 10^7 such
+ * steps and fmpy's own test of the stop time (math.isclose, relative 1e-9), yet is far
+ * below any step a master means to take past the end. The FMI Reference FMUs allow
+ * the same kind of slack (their EPSILON). */
+#define STOP_TIME_EPSILON 1e-8
+
+static int past_stop_time(const Instance *in, double time)
+{
+    return in->s.stop_time_defined
+        && time > in->s.stop_time + STOP_TIME_EPSILON * fmax(1.0, fabs(in->s.stop_time));
+}
+
+static Status refuse_past_stop_time(Instance *in, const char *function, const char *what, double time)
+{
+    instance_log(in, STATUS_ERROR, "%s: %s %.17g s is past the stop time %.17g s that the "
+                 "experiment defined", function, what, time, in->s.stop_time);
+    return STATUS_ERROR;
+}
+
 /* ---- Co-Simulation ----------------------------------------------------------------- */
 
 /* Asked before the phase, so that the message names the real mistake (a Model Exchange
@@ -605,6 +636,7 @@ Status instance_do_step(Instance *in, const char *function, double current_time,
         return STATUS_ERROR;
     }
     const double t_end = current_time + step;
+    if (past_stop_time(in, t_end)) return refuse_past_stop_time(in, function, "the step ends at", t_end);
     if (sim->table && t_end > in->table.time[in->table.n - 1] && !in->warned_table_end) {
         instance_log(in, STATUS_WARNING, "simulation passes the end of terrain table '%s' "
                      "(%g s): the last height is held", in->table_path, in->table.time[in->table.n - 1]);
@@ -671,6 +703,7 @@ Status instance_set_time(Instance *in, const char *function, double time)
         instance_log(in, STATUS_ERROR, "%s: time %g must be finite", function, time);
         return STATUS_ERROR;
     }
+    if (past_stop_time(in, time)) return refuse_past_stop_time(in, function, "time", time);
     in->s.me.time = time;
     return STATUS_OK;
 }
@@ -781,7 +814,7 @@ Status instance_get_state(Instance *in, const char *function, void **state)
     CHECK(function, ANY_PHASE, 1, state);
     SavedState *saved = *state ? own_state(in, function, *state) : new_state(in, function);
     if (!saved) return STATUS_ERROR;
-    fmu_state_capture(saved, &in->s, in);
+    fmu_state_capture(saved, &in->s, in->terrain_file, in);
     *state = saved;
     return STATUS_OK;
 }
@@ -799,7 +832,8 @@ Status instance_set_state(Instance *in, const char *function, void *state)
     if (!saved) return STATUS_ERROR;
     char problem[512];
     if (fmu_state_validate(saved, problem, sizeof problem)
-        || fmu_state_table_matches(&saved->table, loaded_table(in), problem, sizeof problem)) {
+        || fmu_state_table_matches(&saved->table, loaded_table(in), in->terrain_file, problem,
+                                   sizeof problem)) {
         instance_log(in, STATUS_ERROR, "%s: %s", function, problem);
         return STATUS_ERROR;
     }

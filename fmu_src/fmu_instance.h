@@ -42,8 +42,10 @@ int instance_check(Instance *in, const char *function, unsigned allowed, size_t 
 
 Status instance_set_debug_logging(Instance *in, const char *function, int logging_on,
                                   size_t n, const char *const categories[]);
+/* A stop time, when defined, may not come before the start time: computing past it is
+ * refused (instance_do_step, instance_set_time). */
 Status instance_setup(Instance *in, const char *function, int tolerance_defined, double tolerance,
-                      double start_time);
+                      double start_time, int stop_time_defined, double stop_time);
 Status instance_enter_initialization(Instance *in, const char *function);
 Status instance_exit_initialization(Instance *in, const char *function);
 Status instance_terminate(Instance *in, const char *function);

@@ -13,7 +13,7 @@
  * checksum of all bytes before it. */
 
 static const uint8_t STATE_MAGIC[8] = {'Q', 'B', 'F', 'M', 'U', 'S', 'T', 0};
-enum { FORMAT_VERSION = 4, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
+enum { FORMAT_VERSION = 5, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
 _Static_assert(sizeof QUARTERBIKE_GUID <= GUID_FIELD, "the GUID must fit its field");
 
 /* One codec walks the fields for both directions, so writer and reader cannot disagree
@@ -164,6 +164,14 @@ static void codec_model_exchange(Codec *c, Snapshot *s)
     codec_events(c, &s->me.events);
 }
 
+/* Added in format version 5, after all older fields so that their offsets stay put. */
+static void codec_stop_time_and_file(Codec *c, SavedState *saved)
+{
+    codec_flag(c, &saved->snapshot.stop_time_defined);
+    codec_double(c, &saved->snapshot.stop_time);
+    codec_u64(c, &saved->table.name_hash);
+}
+
 static void codec_fields(Codec *c, SavedState *saved)
 {
     Snapshot *s = &saved->snapshot;
@@ -186,6 +194,7 @@ static void codec_fields(Codec *c, SavedState *saved)
     codec_double(c, &s->sim.int_gap);
     codec_double(c, &s->sim.int_a1_sq);
     codec_model_exchange(c, s);
+    codec_stop_time_and_file(c, saved);
 }
 
 static void codec_header(Codec *c, uint32_t *version, uint32_t *size, char guid[GUID_FIELD])
@@ -269,6 +278,12 @@ static int check_phase(const Snapshot *s, char *problem, size_t size)
     if (phase & foreign)
         return fail(problem, size, "phase %u does not belong to the state's interface", phase);
     if (!isfinite(s->start_time)) return fail(problem, size, "start time is not finite");
+    if (s->stop_time_defined != 0 && s->stop_time_defined != 1)
+        return fail(problem, size, "stop time flag %d is not 0 or 1", s->stop_time_defined);
+    if (s->stop_time_defined ? !(isfinite(s->stop_time) && s->stop_time >= s->start_time)
+                             : s->stop_time != 0.0)
+        return fail(problem, size, "stop time %g is not finite and >= the start time (or 0 when "
+                    "undefined)", s->stop_time);
     return 0;
 }
 
@@ -415,19 +430,33 @@ static void describe_table(const TerrainTable *table, char *text, size_t size)
     else snprintf(text, size, "no table loaded");
 }
 
-int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
-                            char *problem, size_t problem_size)
+static uint64_t name_hash(const char *terrain_file)
 {
-    if (!saved->in_use) return 0;
-    if (loaded && loaded->n == saved->rows && loaded->checksum == saved->checksum) return 0;
-    char here[96];
-    describe_table(loaded, here, sizeof here);
-    return fail(problem, problem_size, "the state was saved with a terrain table of %llu rows "
-                "(checksum %016llx) but this instance has %s", (unsigned long long)saved->rows,
-                (unsigned long long)saved->checksum, here);
+    return fnv1a64((const uint8_t *)terrain_file, strlen(terrain_file));
 }
 
-void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const void *owner)
+/* The contents first (the table the ride needs), then the name (what terrain_file reports
+ * and what the next start loads): restoring a state does not set terrain_file, since the
+ * state holds the table's identity, not the table, so the two must already agree. */
+int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
+                            const char *terrain_file, char *problem, size_t problem_size)
+{
+    if (saved->in_use && !(loaded && loaded->n == saved->rows && loaded->checksum == saved->checksum)) {
+        char here[96];
+        describe_table(loaded, here, sizeof here);
+        return fail(problem, problem_size, "the state was saved with a terrain table of %llu rows "
+                    "(checksum %016llx) but this instance has %s", (unsigned long long)saved->rows,
+                    (unsigned long long)saved->checksum, here);
+    }
+    if (saved->name_hash != name_hash(terrain_file))
+        return fail(problem, problem_size, "the state was saved with another terrain_file than this "
+                    "instance's '%s': set terrain_file back to the table the state was made on "
+                    "(a state names its table, it does not carry it)", terrain_file);
+    return 0;
+}
+
+void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const char *terrain_file,
+                       const void *owner)
 {
     memset(saved, 0, sizeof *saved);
     saved->magic = FMU_STATE_MAGIC;
@@ -438,6 +467,7 @@ void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const void *
     saved->table.in_use = table != NULL;
     saved->table.rows = table ? table->n : 0;
     saved->table.checksum = table ? table->checksum : 0;
+    saved->table.name_hash = name_hash(terrain_file);
 }
 
 /* ---- Decoding ------------------------------------------------------------------------ */

@@ -42,16 +42,21 @@ typedef struct {
     Phase phase;
     Simulation sim;         /* Co-Simulation's run; its start is Model Exchange's too */
     double start_time;
+    int stop_time_defined;  /* fmi2SetupExperiment's (fmi3EnterInitializationMode's) stop time */
+    double stop_time;
     int started;            /* sim and me hold the initial state for the current parameters */
     Interface interface;    /* of the instance that saved it */
     MeRun me;               /* Model Exchange's run (the host integrates it) */
 } Snapshot;
 
-/* Which terrain table a state was saved with: the table itself stays with the instance. */
+/* Which terrain table a state was saved with: the table itself stays with the instance.
+ * name_hash is the FNV-1a 64 hash of terrain_file (the parameter's text) at the save:
+ * a state restores only where terrain_file names the same table (docs/fmi.md). */
 typedef struct {
     int in_use;
     uint64_t checksum;
     uint64_t rows;
+    uint64_t name_hash;
 } TableIdentity;
 
 /* The in-memory FMU state handed to the host. magic tells a live state from anything
@@ -65,15 +70,18 @@ typedef struct {
 
 #define FMU_STATE_MAGIC UINT64_C(0x5142464d55535431)   /* "QBFMUST1" */
 
-/* Fill saved from the instance's snapshot (whose sim.table, if set, is the table in use). */
-void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const void *owner);
+/* Fill saved from the instance's snapshot (whose sim.table, if set, is the table in use)
+ * and its terrain_file. */
+void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const char *terrain_file,
+                       const void *owner);
 
 /* 0 when saved is a valid state for this build, else fills problem with the reason. */
 int fmu_state_validate(const SavedState *saved, char *problem, size_t problem_size);
 
-/* 0 when the state's table (if any) is the table loaded in the instance (NULL: none). */
+/* 0 when the state's table (if any) is the table loaded in the instance (NULL: none) and
+ * the state was saved with the instance's terrain_file. */
 int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
-                            char *problem, size_t problem_size);
+                            const char *terrain_file, char *problem, size_t problem_size);
 
 /* The most a restored counter (integrator steps, ride-event entries) may be: 2^53, which
  * no run reaches (a step per nanosecond for 104 days) and far enough below LONG_MAX

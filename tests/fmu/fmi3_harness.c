@@ -363,6 +363,33 @@ static void model_exchange_misuse(void)
     fmi3FreeInstance(c);
 }
 
+/* A defined stop time, in both interfaces: computing up to it succeeds (within the
+ * rounding of summed steps), past it is an Error that leaves the instance usable; a stop
+ * time before the start is refused. */
+static void stop_time(void)
+{
+    fmi3Instance cs = make_cs(), me = make_me();
+    double reached, t = 0.0;
+    EXPECT(fmi3EnterInitializationMode(cs, fmi3False, 0.0, 1.0, fmi3True, 0.5), fmi3Error);
+    EXPECT(fmi3EnterInitializationMode(cs, fmi3False, 0.0, 0.0, fmi3True, 1.0), fmi3OK);
+    EXPECT(fmi3ExitInitializationMode(cs), fmi3OK);
+    for (int k = 0; k < 10; k++, t += 0.1) EXPECT(step(cs, t, 0.1, &reached), fmi3OK);
+    CHECK(t != 1.0);                               /* the sum of ten 0.1 s steps rounds */
+    EXPECT(step(cs, t, 1e-3, &reached), fmi3Error);
+    EXPECT(step(cs, t, 1.0 - t, &reached), fmi3OK);
+    CHECK(reached == 1.0);
+
+    EXPECT(fmi3EnterInitializationMode(me, fmi3False, 0.0, 0.0, fmi3True, 0.01), fmi3OK);
+    EXPECT(fmi3ExitInitializationMode(me), fmi3OK);
+    event_update(me);
+    EXPECT(fmi3EnterContinuousTimeMode(me), fmi3OK);
+    integrate(me, 0.0, 0.01);
+    EXPECT(fmi3SetTime(me, 0.0101), fmi3Error);
+    EXPECT(fmi3SetTime(me, 0.01), fmi3OK);
+    fmi3FreeInstance(cs);
+    fmi3FreeInstance(me);
+}
+
 /* Serialized states with every single bit flipped: refused; resealed, they reach the field
  * checks, and a state accepted there must run safely. */
 static void flipped_states(fmi3Instance c, int model_exchange)
@@ -452,6 +479,7 @@ int main(int argc, char **argv)
         model_exchange_misuse();
         corrupted_states(argv[1], 1);
         corrupted_states(argv[1], 2);
+        stop_time();
     }
     printf("%d cycles, %ld log messages, %d unexpected results\n", cycles, messages, failures);
     return failures ? 1 : 0;

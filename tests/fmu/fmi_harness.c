@@ -283,8 +283,11 @@ static void flipped_serialized_states(fmi2Component c, fmi2FMUstate good, Interf
                 /* A flip may be a valid but slow setting (tiny abs_tol, huge max_steps). */
                 SavedState *accepted = bad;
                 if (accepted->snapshot.sim.p.max_steps > 500) accepted->snapshot.sim.p.max_steps = 500;
-                /* The interface field may flip to the other one, which this instance refuses. */
-                if (accepted->snapshot.interface == interface) {
+                /* The interface field may flip to the other one, and terrain_file's hash to
+                 * another name's, which this instance refuses. */
+                const SavedState *reference = good;
+                if (accepted->snapshot.interface == interface
+                    && accepted->table.name_hash == reference->table.name_hash) {
                     EXPECT(fmi2SetFMUstate(c, bad), fmi2OK);
                     use_restored(c, interface);
                 } else {
@@ -386,6 +389,30 @@ static void extreme_runs(void)
 
 /* ---- What a strict importer relies on ----------------------------------------------- */
 
+/* A defined stop time: steps summed up to it succeed (within the rounding of the sum),
+ * a step past it is an Error and leaves the instance usable; a stop time before the start
+ * is refused. */
+static void stop_time_in_co_simulation(void)
+{
+    fmi2Component c = make();
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 1.0, fmi2True, 0.5), fmi2Error);
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, NAN), fmi2Error);
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, 1.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    double t = 0.0;
+    for (int k = 0; k < 10; k++, t += 0.1) EXPECT(fmi2DoStep(c, t, 0.1, fmi2True), fmi2OK);
+    CHECK(t != 1.0);                               /* the sum of ten 0.1 s steps rounds */
+    const long before = messages;
+    EXPECT(fmi2DoStep(c, t, 1e-3, fmi2True), fmi2Error);
+    CHECK(messages == before + 1);
+    EXPECT(fmi2DoStep(c, t, 1.0 - t, fmi2True), fmi2OK);      /* the rest, to the stop time */
+    fmi2Real time;
+    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
+    CHECK(time == 1.0);
+    fmi2FreeInstance(c);
+}
+
 /* Counters at the edge of their type, in a state made by this instance: refused. */
 static void counters_at_their_limit(void)
 {
@@ -406,6 +433,33 @@ static void counters_at_their_limit(void)
     }
     EXPECT(fmi2SetFMUstate(c, state), fmi2OK);
     EXPECT(fmi2DoStep(c, 0.1, 0.1, fmi2True), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &state), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
+/* A state names the terrain_file it was made with: restored after terrain_file names
+ * another table, it is refused (the instance still holds the old table, not yet replaced);
+ * with the name set back it is restored. */
+static void state_and_table_identity(const char *table, const char *other_table)
+{
+    fmi2Component c = make();
+    const fmi2ValueReference file_vr = VR_terrain_file;
+    EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.0, 0.2, fmi2True), fmi2OK);
+    fmi2FMUstate state = NULL;
+    EXPECT(fmi2GetFMUstate(c, &state), fmi2OK);
+    EXPECT(fmi2Reset(c), fmi2OK);
+    EXPECT(fmi2SetString(c, &file_vr, 1, &other_table), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, state), fmi2Error);
+    fmi2String name = NULL;
+    EXPECT(fmi2GetString(c, &file_vr, 1, &name), fmi2OK);
+    CHECK(name && strcmp(name, other_table) == 0);
+    EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, state), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.2, 0.1, fmi2True), fmi2OK);
     EXPECT(fmi2FreeFMUstate(c, &state), fmi2OK);
     fmi2FreeInstance(c);
 }
@@ -500,6 +554,25 @@ static void model_exchange_run(const char *table)
     fmi2Real x[ME_STATES];
     EXPECT(fmi2GetContinuousStates(c, x, ME_STATES), fmi2OK);   /* allowed after Terminate */
     EXPECT(fmi2Reset(c), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
+/* A defined stop time in Model Exchange: the host integrates up to it, fmi2SetTime past
+ * it is an Error, and the instance goes on from where it was. */
+static void stop_time_in_model_exchange(void)
+{
+    fmi2Component c = make_me();
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, 0.01), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    fmi2EventInfo info;
+    EXPECT(fmi2NewDiscreteStates(c, &info), fmi2OK);
+    EXPECT(fmi2EnterContinuousTimeMode(c), fmi2OK);
+    integrate(c, 0.0, 0.01);
+    EXPECT(fmi2SetTime(c, 0.0101), fmi2Error);
+    EXPECT(fmi2SetTime(c, 0.01), fmi2OK);
+    fmi2Real der[ME_STATES];
+    EXPECT(fmi2GetDerivatives(c, der, ME_STATES), fmi2OK);
     fmi2FreeInstance(c);
 }
 
@@ -609,7 +682,10 @@ int main(int argc, char **argv)
         model_exchange_run(argv[1]);
         model_exchange_run(NULL);
         model_exchange_misuse();
+        stop_time_in_co_simulation();
+        stop_time_in_model_exchange();
         counters_at_their_limit();
+        state_and_table_identity(argv[1], argv[2]);
     }
     /* Two instances alive at once. */
     fmi2Component a = make(), b = make();

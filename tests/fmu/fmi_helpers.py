@@ -71,10 +71,12 @@ class Instance:
                 return status
         return OK
 
-    def start(self, rtol=1e-6, start_time=0.0, **values) -> int:
-        """Reset-free start: set values, set up the experiment, initialize."""
+    def start(self, rtol=1e-6, start_time=0.0, stop_time=None, **values) -> int:
+        """Reset-free start: set values, set up the experiment (stop_time None: undefined),
+        initialize."""
         for step in (lambda: self.set(**values),
-                     lambda: call(self.slave.setupExperiment, tolerance=rtol, startTime=start_time),
+                     lambda: call(self.slave.setupExperiment, tolerance=rtol, startTime=start_time,
+                                  stopTime=stop_time),
                      lambda: call(self.slave.enterInitializationMode),
                      lambda: call(self.slave.exitInitializationMode)):
             status = step()
@@ -119,7 +121,7 @@ def call(function, *args, **kwargs) -> int:
 
 SIMULATION_STATES = 6          # y1 v1 y2 v2 and the two objective integrals
 PHASE_INSTANTIATED, PHASE_STEP_COMPLETE = 1, 4
-STATE_FORMAT_VERSION = 4
+STATE_FORMAT_VERSION = 5
 ME_STATES = 9                  # variables.def CONTINUOUS_STATE entries
 INTERFACE_CO_SIMULATION, INTERFACE_MODEL_EXCHANGE = 1, 2
 EVENT_TIMES = ("rim_time", "bottom_time", "airborne_time")
@@ -159,7 +161,10 @@ class StateLayout:
                   ("interface", "<I"), ("me_time", "<d"), *[(f"me_x{i}", "<d") for i in range(ME_STATES)],
                   *[(f"me_{name}", "<d") for name in EVENT_TIMES], *[(f"me_{name}", "<q") for name in EVENT_COUNTS],
                   ("me_min_x1", "<d"), ("me_min_x2", "<d"), ("me_events_t", "<d"), ("me_events_x1", "<d"),
-                  ("me_events_x2", "<d"), ("checksum", "<Q")]
+                  ("me_events_x2", "<d"),
+                  # format version 5: the experiment's stop time and terrain_file's identity
+                  ("stop_time_defined", "B"), ("stop_time", "<d"), ("terrain_file_hash", "<Q"),
+                  ("checksum", "<Q")]
         self.fields, offset = {}, 0
         for name, fmt in fields:
             self.fields[name] = (offset, fmt)

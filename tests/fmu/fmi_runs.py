@@ -23,6 +23,11 @@ DESIGNS = {
              0.524295407160233, 0.5946007940667093, 1.1018725228364814, -1.9608924213691588],
     "soft": [3.0, 9.0, 0.3, 0.3, 0.2, 0.2, 2.0, -2.0],
 }
+# fmpy's Model Exchange loop runs CVode in its normal mode, which evaluates the model past
+# each output point (up to one internal step) and so past the stop time: with the stop time
+# defined (fmpy's default) the FMU refuses those fmi2SetTime calls and CVode fails. Model
+# Exchange runs under fmpy leave the stop time undefined (docs/fmi.md, Stop time).
+ME_UNDER_FMPY = {"set_stop_time": False}
 COUNTS = ("rim_strikes", "bottom_outs", "top_outs")
 RESULTS = ("int_gap", "int_a1_sq", "n_steps", *COUNTS)
 # Everything a Co-Simulation ride ends with: the results, the rejected steps, the zone times
@@ -98,7 +103,7 @@ def model_exchange(fmu_path, values) -> np.ndarray:
     """A run under CVode at rtol 1e-8, sampled every millisecond and at every event."""
     return simulate_fmu(str(fmu_path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8,
                         stop_time=RUN_TIME, output_interval=1e-3, record_events=True, start_values=values,
-                        output=["x1", "x2", *RESULTS])
+                        output=["x1", "x2", *RESULTS], **ME_UNDER_FMPY)
 
 
 def objectives(int_gap, int_a1_sq, run_time=RUN_TIME) -> tuple[float, float]:

@@ -218,6 +218,35 @@ def logged(fmu3_path, tmp_path):
     yield make
     for instance in made:
         instance.free()
+
+
+def test_fmi3_do_step_past_the_stop_time_is_an_error(logged):
+    cs = logged()
+    assert cs.status(cs.fmu.enterInitializationMode, startTime=1.0, stopTime=0.5) == 3
+    assert "stop time 0.5 must be finite and not before the start time 1" in cs.messages[-1][2]
+    cs.fmu.enterInitializationMode(stopTime=1.0)
+    cs.fmu.exitInitializationMode()
+    t = 0.0
+    for _ in range(10):
+        cs.fmu.doStep(t, 0.1)
+        t += 0.1
+    assert cs.status(cs.fmu.doStep, t, 1e-3) == 3
+    assert cs.messages[-1][:2] == (3, "logStatusError") and "past the stop time 1 s" in cs.messages[-1][2]
+    cs.fmu.doStep(t, 1.0 - t)                                 # the rest of the way
+
+
+def test_fmi3_set_time_past_the_stop_time_is_an_error(logged):
+    me = logged("ModelExchange")
+    me.fmu.enterInitializationMode(stopTime=0.5)
+    me.fmu.exitInitializationMode()
+    me.fmu.updateDiscreteStates()
+    me.fmu.enterContinuousTimeMode()
+    me.fmu.setTime(0.5)
+    assert me.status(me.fmu.setTime, 0.5001) == 3
+    assert me.messages[-1][:2] == (3, "logStatusError")
+    assert me.messages[-1][2].startswith("fmi3SetTime: time 0.5000999")
+
+
 def test_fmi3_model_exchange_refuses_the_co_simulation_functions(logged):
     me = logged("ModelExchange")
     me.fmu.enterInitializationMode()

@@ -11,7 +11,7 @@ from fmpy.fmi2 import fmi2FMUstate
 from orchestrator import terrain
 
 from .fmi_helpers import (ERROR, OK, PHASE_INSTANTIATED, PHASE_STEP_COMPLETE, STATE_FORMAT_VERSION,
-                          StateLayout, call)
+                          StateLayout, call, fnv1a64)
 
 STEP = 0.1
 
@@ -86,7 +86,19 @@ def test_layout_matches_the_serialized_bytes(instance, terrain_csv, layout, vers
     assert integral == inst.get("int_gap") > 0
     assert layout.read(data, "t") == 0.5 and layout.read(data, "y0") == inst.get("y1")
     assert layout.read(data, "table_in_use") == 1 and layout.read(data, "table_rows") == len(terrain_csv[1])
+    assert layout.read(data, "terrain_file_hash") == fnv1a64(str(terrain_csv[0]).encode())
+    assert (layout.read(data, "stop_time_defined"), layout.read(data, "stop_time")) == (0, 0.0)
     assert layout.resealed(data) == data                     # the checksum is FNV-1a 64
+
+
+def test_format_version_5_carries_the_stop_time(instance, terrain_csv, layout):
+    inst = instance()
+    assert inst.start(terrain_file=str(terrain_csv[0]), stop_time=7.5) == OK
+    data = serialized(inst)
+    assert STATE_FORMAT_VERSION == 5 and layout.read(data, "version") == 5
+    assert (layout.read(data, "stop_time_defined"), layout.read(data, "stop_time")) == (1, 7.5)
+    status, state = deserialize(inst, layout.patched(data, "version", 4))
+    assert status == ERROR and "state format version 4, this build reads version 5" in inst.log_text()
 
 
 def test_a_state_of_the_other_solver_version_is_refused(instance, terrain_csv, layout):
@@ -159,6 +171,7 @@ NAN, INF = float("nan"), float("inf")
     ("f0_3", -INF, "derivative[3]"), ("h", -1e-3, "integrator step"), ("h", NAN, "integrator step"),
     ("f0_valid", 2, "derivative flag"), ("previous_error", 0.0, "error memory"),
     ("n_accepted", -1, "step counters"), ("n_rejected", -(2**63), "step counters"),
+    ("stop_time_defined", 2, "stop time flag 2"), ("stop_time", 1.0, "stop time 1 is not"),
     ("version", 1, "format version 1"), ("size", 500, "says it is 500 bytes"),
     ("guid", b"{00000000-0000-0000-0000-000000000000}", "another build"),
     ("magic", b"QBSNAP1\0", "not a state serialized by this FMU build"),
@@ -281,6 +294,41 @@ def test_state_saved_with_one_table_is_refused_with_another(instance, terrain_cs
     assert call(same.slave.setFMUState, restored) == OK
     same.slave.freeFMUState(restored)
     assert same.step(0.5, 0.5) == OK and outputs(same) == expected
+
+
+def test_state_is_refused_where_terrain_file_names_another_table(instance, terrain_csv, other_tables):
+    """Set another terrain_file and restore an older state: the instance still holds the old
+    table (the new one loads at the next start), so the ride would go on over it while
+    terrain_file named the new one. The state is refused instead, and restored once
+    terrain_file names its table again."""
+    table_a, table_b = str(terrain_csv[0]), str(other_tables[0])
+    inst = running(instance, table_a)
+    state = inst.slave.getFMUState()
+    reference = running(instance, table_a)
+    assert reference.step(0.5, 0.5) == OK
+    assert call(inst.slave.reset) == OK
+    assert inst.set(terrain_file=table_b) == OK
+    assert call(inst.slave.enterInitializationMode) == OK
+    assert call(inst.slave.setFMUState, state) == ERROR
+    assert f"another terrain_file than this instance's '{table_b}'" in inst.log_text()
+    assert inst.get("terrain_file").decode() == table_b      # nothing was restored
+    assert inst.set(terrain_file=table_a) == OK
+    assert call(inst.slave.setFMUState, state) == OK
+    assert inst.get("terrain_file").decode() == table_a
+    assert inst.step(0.5, 0.5) == OK and outputs(inst) == outputs(reference)
+    inst.slave.freeFMUState(state)
+
+
+def test_terrain_file_compares_as_text(instance, terrain_csv, layout):
+    """The same table named another way (here with a redundant ./) is another terrain_file:
+    a state names the text the host set, which is what fmi2GetString reports."""
+    path = terrain_csv[0]
+    data = serialized(running(instance, path))
+    other = running(instance, f"{path.parent}/./{path.name}")
+    status, state = deserialize(other, data)
+    assert status == OK and call(other.slave.setFMUState, state) == ERROR
+    assert "another terrain_file" in other.log_text()
+    other.slave.freeFMUState(state)
 
 
 def test_state_with_a_table_is_refused_where_none_is_loaded(instance, terrain_csv):

@@ -224,6 +224,56 @@ def test_missing_memory_callbacks_are_refused(unzipped):
 
 # ---- What a strict importer relies on ---------------------------------------------------
 
+def test_do_step_past_the_stop_time_is_an_error_with_a_message(instance):
+    inst = instance()
+    assert inst.start(stop_time=1.0) == OK
+    t = 0.0
+    for _ in range(10):                                      # the master sums its steps
+        assert inst.step(t, 0.1) == OK
+        t += 0.1
+    assert t != 1.0                                          # and the sum rounds
+    assert inst.step(t, 1e-3) == ERROR
+    status, category, message = inst.messages[-1]
+    assert (status, category) == (ERROR, "logStatusError")
+    assert message.startswith("fmi2DoStep: the step ends at 1.00099") and "past the stop time 1 s" in message
+    assert inst.step(t, 1.0 + 2e-8 - t) == ERROR            # just beyond the slack
+    assert inst.step(t, 1.0 + 5e-9 - t) == OK               # within it: the rest of the way
+    assert inst.slave.getRealStatus(2) == pytest.approx(1.0, abs=1e-8)
+
+
+def test_a_stop_time_before_the_start_time_is_refused(instance):
+    inst = instance()
+    assert call(inst.slave.setupExperiment, startTime=1.0, stopTime=0.5) == ERROR
+    assert "stop time 0.5 must be finite and not before the start time 1" in inst.log_text()
+    assert call(inst.slave.setupExperiment, startTime=1.0, stopTime=1.0) == OK   # an empty run
+
+
+def test_without_a_stop_time_nothing_changes(instance, terrain_csv):
+    """The orchestrator's setup (stopTimeDefined false) steps past any time; a defined stop
+    time changes no number of the steps before it."""
+    table = str(terrain_csv[0])
+    free, bounded = instance(), instance()
+    assert free.start(terrain_file=table) == OK and bounded.start(terrain_file=table, stop_time=10.0) == OK
+    for k in range(4):
+        assert free.step(2.5 * k, 2.5) == OK and bounded.step(2.5 * k, 2.5) == OK
+    names = ("int_gap", "int_a1_sq", "n_steps", "rim_strikes", "y1")
+    assert free.get(*names) == bounded.get(*names)
+    assert free.step(10.0, 2.0) == OK and bounded.step(10.0, 2.0) == ERROR
+
+
+def test_set_time_past_the_stop_time_is_an_error_in_model_exchange(instance):
+    inst = instance(model_exchange=True)
+    assert inst.start(stop_time=0.5) == OK
+    inst.slave.newDiscreteStates()
+    inst.slave.enterContinuousTimeMode()
+    assert call(inst.slave.setTime, 0.5) == OK
+    assert call(inst.slave.setTime, 0.5 + 5e-9) == OK        # within the slack
+    assert call(inst.slave.setTime, 0.5001) == ERROR
+    assert "fmi2SetTime: time 0.5000999" in inst.log_text() and "past the stop time 0.5 s" in inst.log_text()
+    assert inst.messages[-1][1] == "logStatusError"
+    assert call(inst.slave.setTime, 0.25) == OK             # the instance goes on
+
+
 def _status_call(function, result_type):
     return lambda f, c: f(c, ctypes.c_int(function), ctypes.byref(result_type()))
 

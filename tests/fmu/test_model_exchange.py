@@ -55,7 +55,7 @@ def test_states_derivatives_and_event_indicators_come_from_the_variable_list(any
 def test_model_exchange_at_rest_on_flat_ground_stays_in_equilibrium(any_fmu):
     """The y_ground input (no table): the static equilibrium start is a fixed point."""
     result = simulate_fmu(str(any_fmu), fmi_type="ModelExchange", stop_time=1.0, output_interval=0.1,
-                          relative_tolerance=1e-8,
+                          relative_tolerance=1e-8, **fmi_runs.ME_UNDER_FMPY,
                           output=["y1", "y2", "a1", "int_gap", "int_a1_sq", "x1", "x2", "rim_strikes"])
     assert np.ptp(result["y1"]) < 1e-9 and np.ptp(result["y2"]) < 1e-9
     assert np.abs(result["a1"]).max() < 1e-6 and result["int_a1_sq"][-1] < 1e-12
@@ -71,7 +71,8 @@ def test_model_exchange_follows_the_y_ground_input_like_co_simulation(any_fmu):
                     dtype=[("time", float), ("y_ground", float)])
     common = dict(stop_time=2.0, output_interval=1e-3, input=bump, output=["int_a1_sq", "yg"])
     cs = simulate_fmu(str(any_fmu), fmi_type="CoSimulation", **common)
-    me = simulate_fmu(str(any_fmu), fmi_type="ModelExchange", relative_tolerance=1e-8, **common)
+    me = simulate_fmu(str(any_fmu), fmi_type="ModelExchange", relative_tolerance=1e-8, **common,
+                      **fmi_runs.ME_UNDER_FMPY)
     assert np.abs(me["yg"]).max() == pytest.approx(0.03, rel=1e-3)
     assert cs["int_a1_sq"][-1] > 1.0
     assert me["int_a1_sq"][-1] == pytest.approx(cs["int_a1_sq"][-1], rel=2e-2)
@@ -158,7 +159,7 @@ def test_unloaded_start_on_an_edge_counts_like_finely_stepped_co_simulation(any_
     common = dict(stop_time=3.0, start_values=values, output=[*fmi_runs.COUNTS, "x1"])
     cs = simulate_fmu(str(any_fmu), fmi_type="CoSimulation", output_interval=1e-3, **common)
     me = simulate_fmu(str(any_fmu), fmi_type="ModelExchange", relative_tolerance=1e-8, output_interval=1e-3,
-                      **common)
+                      **common, **fmi_runs.ME_UNDER_FMPY)
     assert me["top_outs"][0] == cs["top_outs"][0] == 1          # the start is a top-out
     assert me["x1"][1] < 0.0 and me["x1"][1:].max() > 0.0        # it leaves the zone and comes back
     assert [me[name][-1] for name in fmi_runs.COUNTS] == [cs[name][-1] for name in fmi_runs.COUNTS]
