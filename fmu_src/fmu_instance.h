@@ -42,8 +42,10 @@ int instance_check(Instance *in, const char *function, unsigned allowed, size_t 
 
 Status instance_set_debug_logging(Instance *in, const char *function, int logging_on,
                                   size_t n, const char *const categories[]);
+/* A stop time, when defined, may not come before the start time: computing past it is
+ * refused (instance_do_step, instance_set_time). */
 Status instance_setup(Instance *in, const char *function, int tolerance_defined, double tolerance,
-                      double start_time);
+                      double start_time, int stop_time_defined, double stop_time);
 Status instance_enter_initialization(Instance *in, const char *function);
 Status instance_exit_initialization(Instance *in, const char *function);
 Status instance_terminate(Instance *in, const char *function);
@@ -69,7 +71,10 @@ Status instance_set_input_slopes(Instance *in, const char *function, const uint3
                                  size_t n, const int order[], const double value[]);
 Status instance_unsupported(Instance *in, const char *function, const char *what);
 
-/* Co-Simulation. */
+/* Co-Simulation. A Model Exchange instance refuses the Co-Simulation functions: the
+ * layers ask instance_co_simulation_only (1: refused and logged) for those the core does
+ * not implement. */
+int instance_co_simulation_only(Instance *in, const char *function);
 Status instance_do_step(Instance *in, const char *function, double current_time, double step);
 Status instance_last_successful_time(Instance *in, const char *function, double *time);
 int instance_step_failed(const Instance *in);

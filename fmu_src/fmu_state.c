@@ -13,7 +13,7 @@
  * checksum of all bytes before it. */
 
 static const uint8_t STATE_MAGIC[8] = {'Q', 'B', 'F', 'M', 'U', 'S', 'T', 0};
-enum { FORMAT_VERSION = 4, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
+enum { FORMAT_VERSION = 5, GUID_FIELD = 40, CHECKSUM_SIZE = 8 };
 _Static_assert(sizeof QUARTERBIKE_GUID <= GUID_FIELD, "the GUID must fit its field");
 
 /* One codec walks the fields for both directions, so writer and reader cannot disagree
@@ -164,6 +164,14 @@ static void codec_model_exchange(Codec *c, Snapshot *s)
     codec_events(c, &s->me.events);
 }
 
+/* Added in format version 5, after all older fields so that their offsets stay put. */
+static void codec_stop_time_and_file(Codec *c, SavedState *saved)
+{
+    codec_flag(c, &saved->snapshot.stop_time_defined);
+    codec_double(c, &saved->snapshot.stop_time);
+    codec_u64(c, &saved->table.name_hash);
+}
+
 static void codec_fields(Codec *c, SavedState *saved)
 {
     Snapshot *s = &saved->snapshot;
@@ -186,6 +194,7 @@ static void codec_fields(Codec *c, SavedState *saved)
     codec_double(c, &s->sim.int_gap);
     codec_double(c, &s->sim.int_a1_sq);
     codec_model_exchange(c, s);
+    codec_stop_time_and_file(c, saved);
 }
 
 static void codec_header(Codec *c, uint32_t *version, uint32_t *size, char guid[GUID_FIELD])
@@ -269,7 +278,26 @@ static int check_phase(const Snapshot *s, char *problem, size_t size)
     if (phase & foreign)
         return fail(problem, size, "phase %u does not belong to the state's interface", phase);
     if (!isfinite(s->start_time)) return fail(problem, size, "start time is not finite");
+    if (s->stop_time_defined != 0 && s->stop_time_defined != 1)
+        return fail(problem, size, "stop time flag %d is not 0 or 1", s->stop_time_defined);
+    if (s->stop_time_defined ? !(isfinite(s->stop_time) && s->stop_time >= s->start_time)
+                             : s->stop_time != 0.0)
+        return fail(problem, size, "stop time %g is not finite and >= the start time (or 0 when "
+                    "undefined)", s->stop_time);
     return 0;
+}
+
+/* Counters are signed: one beyond the ceiling would overflow as the run counts on. */
+static int counter_ok(long count)
+{
+    return count >= 0 && (long long)count <= FMU_STATE_COUNTER_CEILING;
+}
+
+static int check_counts(const char *what, const RideEvents *ev, char *problem, size_t size)
+{
+    if (counter_ok(ev->rim_strikes) && counter_ok(ev->bottom_outs) && counter_ok(ev->top_outs)) return 0;
+    return fail(problem, size, "%s %ld/%ld/%ld are not within 0 to %lld", what, ev->rim_strikes,
+                ev->bottom_outs, ev->top_outs, FMU_STATE_COUNTER_CEILING);
 }
 
 /* The bounds fmi2SetReal and fmi2SetInteger enforce, from the same variables.def. */
@@ -313,8 +341,9 @@ static int check_solver(const Dopri5 *d, int solver_version, int started, char *
     /* Zero only in a blank solver, which the next start initializes. */
     if (!(isfinite(d->previous_error) && (d->previous_error > 0.0 || (blank && d->previous_error == 0.0))))
         return fail(problem, size, "integrator error memory %g is not finite and > 0", d->previous_error);
-    if (d->n_accepted < 0 || d->n_rejected < 0)
-        return fail(problem, size, "step counters %ld/%ld are negative", d->n_accepted, d->n_rejected);
+    if (!counter_ok(d->n_accepted) || !counter_ok(d->n_rejected))
+        return fail(problem, size, "step counters %ld/%ld are not within 0 to %lld", d->n_accepted,
+                    d->n_rejected, FMU_STATE_COUNTER_CEILING);
     return 0;
 }
 
@@ -336,10 +365,7 @@ static int check_event_times(const RideEvents *ev, const Snapshot *s, char *prob
 
 static int check_events(const RideEvents *ev, const Snapshot *s, char *problem, size_t size)
 {
-    if (check_event_times(ev, s, problem, size)) return 1;
-    if (ev->rim_strikes < 0 || ev->bottom_outs < 0 || ev->top_outs < 0)
-        return fail(problem, size, "event counts %ld/%ld/%ld are negative", ev->rim_strikes,
-                    ev->bottom_outs, ev->top_outs);
+    if (check_event_times(ev, s, problem, size) || check_counts("event counts", ev, problem, size)) return 1;
     const double points[] = {ev->min_x1, ev->min_x2, ev->t, ev->x1, ev->x2};
     const char *const names[] = {"smallest x1", "smallest x2", "event time", "x1 of the last step",
                                  "x2 of the last step"};
@@ -380,9 +406,7 @@ static int check_model_exchange(const MeRun *me, char *problem, size_t size)
     if (!isfinite(me->time)) return fail(problem, size, "Model Exchange time is not finite");
     if (check_doubles_finite("Model Exchange state", me->x, ME_STATES, problem, size)) return 1;
     const RideEvents *ev = &me->events;
-    if (ev->rim_strikes < 0 || ev->bottom_outs < 0 || ev->top_outs < 0)
-        return fail(problem, size, "Model Exchange event counts %ld/%ld/%ld are negative",
-                    ev->rim_strikes, ev->bottom_outs, ev->top_outs);
+    if (check_counts("Model Exchange event counts", ev, problem, size)) return 1;
     const double points[] = {ev->min_x1, ev->min_x2, ev->t, ev->x1, ev->x2, ev->rim_time,
                              ev->bottom_time, ev->airborne_time};
     for (int i = 0; i < 8; i++)
@@ -406,19 +430,33 @@ static void describe_table(const TerrainTable *table, char *text, size_t size)
     else snprintf(text, size, "no table loaded");
 }
 
-int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
-                            char *problem, size_t problem_size)
+static uint64_t name_hash(const char *terrain_file)
 {
-    if (!saved->in_use) return 0;
-    if (loaded && loaded->n == saved->rows && loaded->checksum == saved->checksum) return 0;
-    char here[96];
-    describe_table(loaded, here, sizeof here);
-    return fail(problem, problem_size, "the state was saved with a terrain table of %llu rows "
-                "(checksum %016llx) but this instance has %s", (unsigned long long)saved->rows,
-                (unsigned long long)saved->checksum, here);
+    return fnv1a64((const uint8_t *)terrain_file, strlen(terrain_file));
 }
 
-void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const void *owner)
+/* The contents first (the table the ride needs), then the name (what terrain_file reports
+ * and what the next start loads): restoring a state does not set terrain_file, since the
+ * state holds the table's identity, not the table, so the two must already agree. */
+int fmu_state_table_matches(const TableIdentity *saved, const TerrainTable *loaded,
+                            const char *terrain_file, char *problem, size_t problem_size)
+{
+    if (saved->in_use && !(loaded && loaded->n == saved->rows && loaded->checksum == saved->checksum)) {
+        char here[96];
+        describe_table(loaded, here, sizeof here);
+        return fail(problem, problem_size, "the state was saved with a terrain table of %llu rows "
+                    "(checksum %016llx) but this instance has %s", (unsigned long long)saved->rows,
+                    (unsigned long long)saved->checksum, here);
+    }
+    if (saved->name_hash != name_hash(terrain_file))
+        return fail(problem, problem_size, "the state was saved with another terrain_file than this "
+                    "instance's '%s': set terrain_file back to the table the state was made on "
+                    "(a state names its table, it does not carry it)", terrain_file);
+    return 0;
+}
+
+void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const char *terrain_file,
+                       const void *owner)
 {
     memset(saved, 0, sizeof *saved);
     saved->magic = FMU_STATE_MAGIC;
@@ -429,6 +467,7 @@ void fmu_state_capture(SavedState *saved, const Snapshot *snapshot, const void *
     saved->table.in_use = table != NULL;
     saved->table.rows = table ? table->n : 0;
     saved->table.checksum = table ? table->checksum : 0;
+    saved->table.name_hash = name_hash(terrain_file);
 }
 
 /* ---- Decoding ------------------------------------------------------------------------ */

@@ -7,6 +7,7 @@
  * Usage: fmi_harness GOOD_TABLE BAD_TABLE CYCLES. Exit status 0 when every call
  * returned what it should.
  */
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -247,12 +248,16 @@ static fmi2Component running_on_input(int version)
 }
 
 /* Use a restored state as its interface does: any status is fine, a crash or a leak is not. */
-static void use_restored(fmi2Component c)
+static void use_restored(fmi2Component c, Interface interface)
 {
     fmi2Real time, der[ME_STATES], z[EVENT_INDICATORS];
     fmi2EventInfo info;
-    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
-    fmi2DoStep(c, time, 0.01, fmi2True);   /* may discard: the flip can be unphysical */
+    if (interface == INTERFACE_CO_SIMULATION) {
+        EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
+        fmi2DoStep(c, time, 0.01, fmi2True);   /* may discard: the flip can be unphysical */
+    } else {
+        EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2Error);  /* CS only */
+    }
     fmi2GetDerivatives(c, der, ME_STATES);  /* Model Exchange states; errors elsewhere */
     fmi2GetEventIndicators(c, z, EVENT_INDICATORS);
     fmi2NewDiscreteStates(c, &info);
@@ -278,10 +283,13 @@ static void flipped_serialized_states(fmi2Component c, fmi2FMUstate good, Interf
                 /* A flip may be a valid but slow setting (tiny abs_tol, huge max_steps). */
                 SavedState *accepted = bad;
                 if (accepted->snapshot.sim.p.max_steps > 500) accepted->snapshot.sim.p.max_steps = 500;
-                /* The interface field may flip to the other one, which this instance refuses. */
-                if (accepted->snapshot.interface == interface) {
+                /* The interface field may flip to the other one, and terrain_file's hash to
+                 * another name's, which this instance refuses. */
+                const SavedState *reference = good;
+                if (accepted->snapshot.interface == interface
+                    && accepted->table.name_hash == reference->table.name_hash) {
                     EXPECT(fmi2SetFMUstate(c, bad), fmi2OK);
-                    use_restored(c);
+                    use_restored(c, interface);
                 } else {
                     EXPECT(fmi2SetFMUstate(c, bad), fmi2Error);
                 }
@@ -379,6 +387,83 @@ static void extreme_runs(void)
     fmi2FreeInstance(c);
 }
 
+/* ---- What a strict importer relies on ----------------------------------------------- */
+
+/* A defined stop time: steps summed up to it succeed (within the rounding of the sum),
+ * a step past it is an Error and leaves the instance usable; a stop time before the start
+ * is refused. */
+static void stop_time_in_co_simulation(void)
+{
+    fmi2Component c = make();
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 1.0, fmi2True, 0.5), fmi2Error);
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, NAN), fmi2Error);
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, 1.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    double t = 0.0;
+    for (int k = 0; k < 10; k++, t += 0.1) EXPECT(fmi2DoStep(c, t, 0.1, fmi2True), fmi2OK);
+    CHECK(t != 1.0);                               /* the sum of ten 0.1 s steps rounds */
+    const long before = messages;
+    EXPECT(fmi2DoStep(c, t, 1e-3, fmi2True), fmi2Error);
+    CHECK(messages == before + 1);
+    EXPECT(fmi2DoStep(c, t, 1.0 - t, fmi2True), fmi2OK);      /* the rest, to the stop time */
+    fmi2Real time;
+    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &time), fmi2OK);
+    CHECK(time == 1.0);
+    fmi2FreeInstance(c);
+}
+
+/* Counters at the edge of their type, in a state made by this instance: refused. */
+static void counters_at_their_limit(void)
+{
+    fmi2Component c = running_on_input(2);
+    fmi2FMUstate state = NULL;
+    EXPECT(fmi2GetFMUstate(c, &state), fmi2OK);
+    SavedState *saved = state;
+    long *const counters[] = {&saved->snapshot.sim.solver.n_accepted, &saved->snapshot.sim.solver.n_rejected,
+                              &saved->snapshot.sim.events.rim_strikes, &saved->snapshot.sim.events.top_outs,
+                              &saved->snapshot.me.events.bottom_outs};
+    for (size_t i = 0; i < sizeof counters / sizeof counters[0]; i++) {
+        const long kept = *counters[i];
+        *counters[i] = LONG_MAX;
+        EXPECT(fmi2SetFMUstate(c, state), fmi2Error);
+        *counters[i] = LONG_MIN;
+        EXPECT(fmi2SetFMUstate(c, state), fmi2Error);
+        *counters[i] = kept;
+    }
+    EXPECT(fmi2SetFMUstate(c, state), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.1, 0.1, fmi2True), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &state), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
+/* A state names the terrain_file it was made with: restored after terrain_file names
+ * another table, it is refused (the instance still holds the old table, not yet replaced);
+ * with the name set back it is restored. */
+static void state_and_table_identity(const char *table, const char *other_table)
+{
+    fmi2Component c = make();
+    const fmi2ValueReference file_vr = VR_terrain_file;
+    EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.0, 0.2, fmi2True), fmi2OK);
+    fmi2FMUstate state = NULL;
+    EXPECT(fmi2GetFMUstate(c, &state), fmi2OK);
+    EXPECT(fmi2Reset(c), fmi2OK);
+    EXPECT(fmi2SetString(c, &file_vr, 1, &other_table), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, state), fmi2Error);
+    fmi2String name = NULL;
+    EXPECT(fmi2GetString(c, &file_vr, 1, &name), fmi2OK);
+    CHECK(name && strcmp(name, other_table) == 0);
+    EXPECT(fmi2SetString(c, &file_vr, 1, &table), fmi2OK);
+    EXPECT(fmi2SetFMUstate(c, state), fmi2OK);
+    EXPECT(fmi2DoStep(c, 0.2, 0.1, fmi2True), fmi2OK);
+    EXPECT(fmi2FreeFMUstate(c, &state), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
 /* ---- Model Exchange ------------------------------------------------------------------ */
 
 static fmi2Component make_me(void)
@@ -472,6 +557,25 @@ static void model_exchange_run(const char *table)
     fmi2FreeInstance(c);
 }
 
+/* A defined stop time in Model Exchange: the host integrates up to it, fmi2SetTime past
+ * it is an Error, and the instance goes on from where it was. */
+static void stop_time_in_model_exchange(void)
+{
+    fmi2Component c = make_me();
+    EXPECT(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, 0.01), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(c), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(c), fmi2OK);
+    fmi2EventInfo info;
+    EXPECT(fmi2NewDiscreteStates(c, &info), fmi2OK);
+    EXPECT(fmi2EnterContinuousTimeMode(c), fmi2OK);
+    integrate(c, 0.0, 0.01);
+    EXPECT(fmi2SetTime(c, 0.0101), fmi2Error);
+    EXPECT(fmi2SetTime(c, 0.01), fmi2OK);
+    fmi2Real der[ME_STATES];
+    EXPECT(fmi2GetDerivatives(c, der, ME_STATES), fmi2OK);
+    fmi2FreeInstance(c);
+}
+
 /* Each Model Exchange function called where it must not be, or with bad arguments. */
 static void model_exchange_misuse(void)
 {
@@ -507,6 +611,24 @@ static void model_exchange_misuse(void)
     EXPECT(fmi2SetTime(c, INFINITY), fmi2Error);
     EXPECT(fmi2CompletedIntegratorStep(c, fmi2True, NULL, &terminate), fmi2Error);
     EXPECT(fmi2GetEventIndicators(c, z, EVENT_INDICATORS + 1), fmi2Error);
+
+    /* The Co-Simulation functions, each refused by a Model Exchange instance. */
+    fmi2Status status;
+    fmi2Real real;
+    fmi2Integer integer;
+    fmi2Boolean boolean;
+    fmi2String string;
+    const long before = messages;
+    EXPECT(fmi2GetStatus(c, fmi2DoStepStatus, &status), fmi2Error);
+    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &real), fmi2Error);
+    EXPECT(fmi2GetIntegerStatus(c, fmi2DoStepStatus, &integer), fmi2Error);
+    EXPECT(fmi2GetBooleanStatus(c, fmi2Terminated, &boolean), fmi2Error);
+    EXPECT(fmi2GetStringStatus(c, fmi2PendingStatus, &string), fmi2Error);
+    EXPECT(fmi2DoStep(c, 0.0, 0.1, fmi2True), fmi2Error);
+    EXPECT(fmi2CancelStep(c), fmi2Error);
+    EXPECT(fmi2SetRealInputDerivatives(c, &slope_vr, 1, &order, &slope), fmi2Error);
+    EXPECT(fmi2GetRealOutputDerivatives(c, &slope_vr, 1, &order, &real), fmi2Error);
+    CHECK(messages - before == 9);                                            /* each logged */
 
     /* States do not cross interfaces. */
     fmi2FMUstate me_state = NULL, cs_state = NULL, moved = NULL;
@@ -560,6 +682,10 @@ int main(int argc, char **argv)
         model_exchange_run(argv[1]);
         model_exchange_run(NULL);
         model_exchange_misuse();
+        stop_time_in_co_simulation();
+        stop_time_in_model_exchange();
+        counters_at_their_limit();
+        state_and_table_identity(argv[1], argv[2]);
     }
     /* Two instances alive at once. */
     fmi2Component a = make(), b = make();

@@ -6,7 +6,7 @@ import math
 import struct
 
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
     fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
@@ -22,23 +22,27 @@ class Unzipped:
         self.directory = extract(str(fmu_path), str(directory))
         self.variables = {v.name: v for v in self.description.modelVariables}
 
-    def instance(self, name="test", logging_on=False, resource_location=None) -> "Instance":
-        return Instance(self, name, logging_on, resource_location)
+    def instance(self, name="test", logging_on=False, resource_location=None,
+                 model_exchange=False) -> "Instance":
+        return Instance(self, name, logging_on, resource_location, model_exchange)
 
 
 class Instance:
     """resource_location (a URI) replaces the unzipped resources/: then instantiation may be
-    refused, leaving slave.component None, instead of raising."""
+    refused, leaving slave.component None, instead of raising. model_exchange makes a Model
+    Exchange instance (slave is then fmpy's FMU2Model)."""
 
-    def __init__(self, unzipped: Unzipped, name: str, logging_on: bool, resource_location=None):
+    def __init__(self, unzipped: Unzipped, name: str, logging_on: bool, resource_location=None,
+                 model_exchange=False):
         self.unzipped = unzipped
         self.messages: list[tuple[int, str, str]] = []
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.slave = FMU2Slave(guid=unzipped.description.guid, unzipDirectory=unzipped.directory,
-                               modelIdentifier="QuarterBike", instanceName=name)
+        kind = FMU2Model if model_exchange else FMU2Slave
+        self.slave = kind(guid=unzipped.description.guid, unzipDirectory=unzipped.directory,
+                          modelIdentifier="QuarterBike", instanceName=name)
         if resource_location is None:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         else:
@@ -67,10 +71,12 @@ class Instance:
                 return status
         return OK
 
-    def start(self, rtol=1e-6, start_time=0.0, **values) -> int:
-        """Reset-free start: set values, set up the experiment, initialize."""
+    def start(self, rtol=1e-6, start_time=0.0, stop_time=None, **values) -> int:
+        """Reset-free start: set values, set up the experiment (stop_time None: undefined),
+        initialize."""
         for step in (lambda: self.set(**values),
-                     lambda: call(self.slave.setupExperiment, tolerance=rtol, startTime=start_time),
+                     lambda: call(self.slave.setupExperiment, tolerance=rtol, startTime=start_time,
+                                  stopTime=stop_time),
                      lambda: call(self.slave.enterInitializationMode),
                      lambda: call(self.slave.exitInitializationMode)):
             status = step()
@@ -115,7 +121,7 @@ def call(function, *args, **kwargs) -> int:
 
 SIMULATION_STATES = 6          # y1 v1 y2 v2 and the two objective integrals
 PHASE_INSTANTIATED, PHASE_STEP_COMPLETE = 1, 4
-STATE_FORMAT_VERSION = 4
+STATE_FORMAT_VERSION = 5
 ME_STATES = 9                  # variables.def CONTINUOUS_STATE entries
 INTERFACE_CO_SIMULATION, INTERFACE_MODEL_EXCHANGE = 1, 2
 EVENT_TIMES = ("rim_time", "bottom_time", "airborne_time")
@@ -155,7 +161,10 @@ class StateLayout:
                   ("interface", "<I"), ("me_time", "<d"), *[(f"me_x{i}", "<d") for i in range(ME_STATES)],
                   *[(f"me_{name}", "<d") for name in EVENT_TIMES], *[(f"me_{name}", "<q") for name in EVENT_COUNTS],
                   ("me_min_x1", "<d"), ("me_min_x2", "<d"), ("me_events_t", "<d"), ("me_events_x1", "<d"),
-                  ("me_events_x2", "<d"), ("checksum", "<Q")]
+                  ("me_events_x2", "<d"),
+                  # format version 5: the experiment's stop time and terrain_file's identity
+                  ("stop_time_defined", "B"), ("stop_time", "<d"), ("terrain_file_hash", "<Q"),
+                  ("checksum", "<Q")]
         self.fields, offset = {}, 0
         for name, fmt in fields:
             self.fields[name] = (offset, fmt)

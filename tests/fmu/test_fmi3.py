@@ -2,6 +2,7 @@
 valid for fmpy, and its Co-Simulation bit for bit the FMI 2.0 Co-Simulation."""
 from __future__ import annotations
 
+import ctypes
 import subprocess
 import sys
 import zipfile
@@ -11,7 +12,9 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pandas as pd
 import pytest
-from fmpy import read_model_description
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 
 import build_fmu
@@ -169,3 +172,115 @@ def test_fmi3_sources_compile_on_their_own_with_fmpy(fmu3_path, tmp_path):
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert np.isfinite(pd.read_csv(out)["int_a1_sq"].iloc[-1])
+
+
+# ---- What a strict importer relies on, through FMI 3.0 ---------------------------------------
+
+class Logged:
+    """An FMI 3.0 instance of either interface with its log kept: (status, category, message)."""
+
+    def __init__(self, fmu3_path, directory, interface):
+        description = read_model_description(str(fmu3_path))
+        self.variables = {v.name: v for v in description.modelVariables}
+        self.messages = []
+        kind = FMU3Model if interface == "ModelExchange" else FMU3Slave
+        self.fmu = kind(guid=description.guid, unzipDirectory=extract(str(fmu3_path), str(directory)),
+                        modelIdentifier="QuarterBike", instanceName="logged")
+        self.fmu.instantiate(logMessage=self._log)
+
+    def _log(self, environment, status, category, message):
+        self.messages.append((status, category.decode(), message.decode()))
+
+    def status(self, function, *args, **kwargs) -> int:
+        try:
+            function(*args, **kwargs)
+        except FMICallException as error:
+            return error.status
+        return 0
+
+    def set(self, name, value) -> int:
+        v = self.variables[name]
+        setter = self.fmu.setFloat64 if v.type == "Float64" else self.fmu.setInt32
+        return self.status(setter, [v.valueReference], [value])
+
+    def free(self):
+        self.fmu.freeInstance()
+
+
+@pytest.fixture
+def logged(fmu3_path, tmp_path):
+    made = []
+
+    def make(interface="CoSimulation"):
+        made.append(Logged(fmu3_path, tmp_path / f"logged{len(made)}", interface))
+        return made[-1]
+
+    yield make
+    for instance in made:
+        instance.free()
+
+
+def test_fmi3_do_step_past_the_stop_time_is_an_error(logged):
+    cs = logged()
+    assert cs.status(cs.fmu.enterInitializationMode, startTime=1.0, stopTime=0.5) == 3
+    assert "stop time 0.5 must be finite and not before the start time 1" in cs.messages[-1][2]
+    cs.fmu.enterInitializationMode(stopTime=1.0)
+    cs.fmu.exitInitializationMode()
+    t = 0.0
+    for _ in range(10):
+        cs.fmu.doStep(t, 0.1)
+        t += 0.1
+    assert cs.status(cs.fmu.doStep, t, 1e-3) == 3
+    assert cs.messages[-1][:2] == (3, "logStatusError") and "past the stop time 1 s" in cs.messages[-1][2]
+    cs.fmu.doStep(t, 1.0 - t)                                 # the rest of the way
+
+
+def test_fmi3_set_time_past_the_stop_time_is_an_error(logged):
+    me = logged("ModelExchange")
+    me.fmu.enterInitializationMode(stopTime=0.5)
+    me.fmu.exitInitializationMode()
+    me.fmu.updateDiscreteStates()
+    me.fmu.enterContinuousTimeMode()
+    me.fmu.setTime(0.5)
+    assert me.status(me.fmu.setTime, 0.5001) == 3
+    assert me.messages[-1][:2] == (3, "logStatusError")
+    assert me.messages[-1][2].startswith("fmi3SetTime: time 0.5000999")
+
+
+def test_fmi3_model_exchange_refuses_the_co_simulation_functions(logged):
+    me = logged("ModelExchange")
+    me.fmu.enterInitializationMode()
+    me.fmu.exitInitializationMode()
+    dll, c = me.fmu.dll, ctypes.c_void_p(me.fmu.component)
+    flag, time = ctypes.c_bool(), ctypes.c_double()
+    calls = {"fmi3DoStep": lambda: dll.fmi3DoStep(c, ctypes.c_double(0.0), ctypes.c_double(0.1), ctypes.c_bool(True),
+                                                  *[ctypes.byref(flag)] * 3, ctypes.byref(time)),
+             "fmi3EnterStepMode": lambda: dll.fmi3EnterStepMode(c),
+             "fmi3GetOutputDerivatives": lambda: dll.fmi3GetOutputDerivatives(c, None, ctypes.c_size_t(0), None,
+                                                                              None, ctypes.c_size_t(0))}
+    for name, function in calls.items():
+        assert function() == 3, name
+        assert me.messages[-1] == (3, "logStatusError",
+                                   f"{name}: a Co-Simulation function, but this instance is Model Exchange")
+
+
+def test_fmi3_every_declared_bound_is_accepted_and_the_value_just_outside_refused(fmu3_path, logged):
+    from .test_interface import bound_cases
+    cs = logged()
+    cases = list(bound_cases(fmu3_path))
+    assert len(cases) >= 20
+    for name, key, text, bound, outside in cases:
+        assert cs.set(name, bound) == 0, (name, key, text)
+        if outside is not None:
+            assert cs.set(name, outside) == 3, (name, key, outside)
+            assert text in cs.messages[-1][2]
+
+
+def test_fmi3_y_ground_names_no_fmi2_function(fmu_path, fmu3_path):
+    fmi2 = {v.name: v.description for v in read_model_description(str(fmu_path)).modelVariables}
+    fmi3 = {v.name: v.description for v in read_model_description(str(fmu3_path)).modelVariables}
+    assert "fmi2SetRealInputDerivatives" in fmi2["y_ground"]
+    assert "fmi2" not in fmi3["y_ground"] and "held over each step" in fmi3["y_ground"]
+    assert not any("fmi2" in text for text in fmi3.values())
+    assert {n: t for n, t in fmi3.items() if n != "y_ground" and n in fmi2} == \
+           {n: t for n, t in fmi2.items() if n != "y_ground"}

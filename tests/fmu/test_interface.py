@@ -3,7 +3,10 @@ independent instances. Every misuse must return fmi2Error with a message, never 
 from __future__ import annotations
 
 import ctypes
+import math
 import os
+import zipfile
+from xml.etree import ElementTree as ET
 
 import pytest
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
@@ -217,3 +220,141 @@ def test_missing_memory_callbacks_are_refused(unzipped):
     with pytest.raises(Exception, match="Failed to instantiate"):
         slave.instantiate(callbacks=fmi2CallbackFunctions())
     slave.freeLibrary()
+
+
+# ---- What a strict importer relies on ---------------------------------------------------
+
+def test_do_step_past_the_stop_time_is_an_error_with_a_message(instance):
+    inst = instance()
+    assert inst.start(stop_time=1.0) == OK
+    t = 0.0
+    for _ in range(10):                                      # the master sums its steps
+        assert inst.step(t, 0.1) == OK
+        t += 0.1
+    assert t != 1.0                                          # and the sum rounds
+    assert inst.step(t, 1e-3) == ERROR
+    status, category, message = inst.messages[-1]
+    assert (status, category) == (ERROR, "logStatusError")
+    assert message.startswith("fmi2DoStep: the step ends at 1.00099") and "past the stop time 1 s" in message
+    assert inst.step(t, 1.0 + 2e-8 - t) == ERROR            # just beyond the slack
+    assert inst.step(t, 1.0 + 5e-9 - t) == OK               # within it: the rest of the way
+    assert inst.slave.getRealStatus(2) == pytest.approx(1.0, abs=1e-8)
+
+
+def test_a_stop_time_before_the_start_time_is_refused(instance):
+    inst = instance()
+    assert call(inst.slave.setupExperiment, startTime=1.0, stopTime=0.5) == ERROR
+    assert "stop time 0.5 must be finite and not before the start time 1" in inst.log_text()
+    assert call(inst.slave.setupExperiment, startTime=1.0, stopTime=1.0) == OK   # an empty run
+
+
+def test_without_a_stop_time_nothing_changes(instance, terrain_csv):
+    """The orchestrator's setup (stopTimeDefined false) steps past any time; a defined stop
+    time changes no number of the steps before it."""
+    table = str(terrain_csv[0])
+    free, bounded = instance(), instance()
+    assert free.start(terrain_file=table) == OK and bounded.start(terrain_file=table, stop_time=10.0) == OK
+    for k in range(4):
+        assert free.step(2.5 * k, 2.5) == OK and bounded.step(2.5 * k, 2.5) == OK
+    names = ("int_gap", "int_a1_sq", "n_steps", "rim_strikes", "y1")
+    assert free.get(*names) == bounded.get(*names)
+    assert free.step(10.0, 2.0) == OK and bounded.step(10.0, 2.0) == ERROR
+
+
+def test_set_time_past_the_stop_time_is_an_error_in_model_exchange(instance):
+    inst = instance(model_exchange=True)
+    assert inst.start(stop_time=0.5) == OK
+    inst.slave.newDiscreteStates()
+    inst.slave.enterContinuousTimeMode()
+    assert call(inst.slave.setTime, 0.5) == OK
+    assert call(inst.slave.setTime, 0.5 + 5e-9) == OK        # within the slack
+    assert call(inst.slave.setTime, 0.5001) == ERROR
+    assert "fmi2SetTime: time 0.5000999" in inst.log_text() and "past the stop time 0.5 s" in inst.log_text()
+    assert inst.messages[-1][1] == "logStatusError"
+    assert call(inst.slave.setTime, 0.25) == OK             # the instance goes on
+
+
+def _status_call(function, result_type):
+    return lambda f, c: f(c, ctypes.c_int(function), ctypes.byref(result_type()))
+
+
+VR_Y_GROUND, VR_Y1 = 21, 22
+CO_SIMULATION_ONLY = {
+    "fmi2GetStatus": _status_call(0, ctypes.c_int),               # fmi2DoStepStatus
+    "fmi2GetRealStatus": _status_call(2, ctypes.c_double),        # fmi2LastSuccessfulTime
+    "fmi2GetIntegerStatus": _status_call(0, ctypes.c_int),
+    "fmi2GetBooleanStatus": _status_call(3, ctypes.c_int),        # fmi2Terminated
+    "fmi2GetStringStatus": _status_call(1, ctypes.c_char_p),      # fmi2PendingStatus
+    "fmi2DoStep": lambda f, c: f(c, ctypes.c_double(0.0), ctypes.c_double(0.1), ctypes.c_int(1)),
+    "fmi2CancelStep": lambda f, c: f(c),
+    "fmi2SetRealInputDerivatives": lambda f, c: f(c, ctypes.byref(ctypes.c_uint(VR_Y_GROUND)), ctypes.c_size_t(1),
+                                                  ctypes.byref(ctypes.c_int(1)), ctypes.byref(ctypes.c_double(0.1))),
+    "fmi2GetRealOutputDerivatives": lambda f, c: f(c, ctypes.byref(ctypes.c_uint(VR_Y1)), ctypes.c_size_t(1),
+                                                   ctypes.byref(ctypes.c_int(1)), ctypes.byref(ctypes.c_double())),
+}
+
+
+@pytest.mark.parametrize("name", list(CO_SIMULATION_ONLY))
+def test_a_model_exchange_instance_refuses_the_co_simulation_functions(instance, name):
+    assert (VR_Y_GROUND, VR_Y1) == (instance().vr("y_ground"), instance().vr("y1"))
+    me = instance(model_exchange=True)
+    assert me.start() == OK                                  # Event Mode after initialization
+    assert CO_SIMULATION_ONLY[name](getattr(me.slave.dll, name), ctypes.c_void_p(me.slave.component)) == ERROR
+    assert me.messages[-1] == (ERROR, "logStatusError",
+                               f"{name}: a Co-Simulation function, but this instance is Model Exchange")
+    cs = instance()
+    assert cs.start() == OK
+    CO_SIMULATION_ONLY[name](getattr(cs.slave.dll, name), ctypes.c_void_p(cs.slave.component))
+    assert "this instance is Model Exchange" not in cs.log_text()
+
+
+def declared_bounds(fmu_path) -> list[tuple[str, str, str, str]]:
+    """(name, type, 'min' or 'max', the bound's text) of every bound modelDescription.xml declares."""
+    root = ET.fromstring(zipfile.ZipFile(fmu_path).read("modelDescription.xml"))
+    bounds = []
+    for variable in root.find("ModelVariables"):
+        typed = variable[0] if variable.tag == "ScalarVariable" else variable    # FMI 2.0 nests the type
+        kind = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer"}.get(typed.tag)
+        bounds += [(variable.get("name"), kind, key, typed.get(key)) for key in ("min", "max") if key in typed.attrib]
+    return bounds
+
+
+INT32 = (-2**31, 2**31 - 1)
+
+
+def bound_cases(fmu_path):
+    """Each declared bound: the bound (accepted) and the value just outside it (refused)."""
+    for name, kind, key, text in declared_bounds(fmu_path):
+        inward = -math.inf if key == "min" else math.inf
+        if kind == "Real":
+            yield name, key, text, float(text), math.nextafter(float(text), inward)
+        else:
+            outside = int(text) - 1 if key == "min" else int(text) + 1
+            yield name, key, text, int(text), outside if INT32[0] <= outside <= INT32[1] else None
+
+
+def test_every_declared_bound_is_accepted_and_the_value_just_outside_refused(fmu_path, instance):
+    inst = instance()
+    cases = list(bound_cases(fmu_path))
+    assert len(cases) >= 20                                  # every parameter declares a bound
+    problems = []
+    for name, key, text, bound, outside in cases:
+        if inst.set(**{name: bound}) != OK:
+            problems.append(f"{name} = its {key} {text} refused")
+        if outside is None:
+            continue
+        before = len(inst.messages)
+        if inst.set(**{name: outside}) != ERROR:
+            problems.append(f"{name} = {outside!r}, outside its {key} {text}, accepted")
+        elif text not in inst.messages[before][2]:
+            problems.append(f"the refusal of {name} = {outside!r} does not name {key} {text}: "
+                            f"{inst.messages[before][2]}")
+    assert problems == []
+
+
+def test_zero_is_accepted_where_the_minimum_is_zero(fmu_path, instance, terrain_csv):
+    zero_allowed = {name for name, kind, key, text in declared_bounds(fmu_path) if key == "min" and text == "0"}
+    assert zero_allowed == {"b_RH", "b_RL", "b_CL", "b_CH", "g", "spring_length", "start_mode"}
+    inst = instance()
+    assert inst.start(terrain_file=str(terrain_csv[0]), spring_length=0.0, b_RL=0.0, b_CH=0.0) == OK
+    assert inst.step(0.0, 1.0) == OK and math.isfinite(inst.get("int_a1_sq"))
