@@ -23,11 +23,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from orchestrator.sim.fmu_build import builder
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
-sys.path.insert(0, str(ROOT))
-
-import build_fmu  # noqa: E402
+build_fmu = builder()       # the build script the installed package uses
 
 DRIVER = HERE / "mutation_driver.c"
 SANITIZER_MARKERS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:",
