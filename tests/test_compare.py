@@ -15,7 +15,7 @@ from orchestrator.reports import comparison
 from orchestrator.analysis import rider
 from orchestrator.analysis import telemetry
 from orchestrator import design, limits
-from orchestrator.problem import EvaluationSettings
+from orchestrator.problem import EvaluationSettings, SolverSettings
 from orchestrator.sim.evaluator import Evaluator
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -148,7 +148,7 @@ def _write(path, text):
 @pytest.mark.slow
 def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch):
     monkeypatch.setattr(compare, "TELEMETRY_SEEDS", 1)   # trace fewer seeds than are rescored
-    settings = EvaluationSettings(seeds=(1, 2))
+    settings = EvaluationSettings(seeds=(1, 2), solver=SolverSettings(version=1))   # the study's (saved before versions)
     result = run_compare([study], tmp_path / "out", rescore_seeds=(101, 102), fmu_path=fmu_path,
                                  workers=2, settings=settings)
     table = result.table
@@ -203,8 +203,30 @@ def test_rescoring_matches_the_evaluator(study, tmp_path, fmu_path, monkeypatch)
     assert "terrain seeds 101, 102" in markdown
     assert "plausibility judged on terrain seeds 101, 102 (the rescoring seeds)" in markdown
     text = comparison.format_comparison(result)
-    assert "rescored on terrain seeds 101, 102" in text and "demo: gps [0.0, 1.0]" in text
-    assert "comparison.png" in text
+    assert "rescored on terrain seeds 101, 102 (2 seeds no compared study rode)" in text
+    assert "demo: gps [0.0, 1.0]" in text and "comparison.png" in text
+    assert list(saved["saved_on"]) == ["seeds 1-3 (study demo)"] * 2
+    assert list(saved["rescored_on"]) == ["seeds 101, 102 (the config given)"] * 2
+
+
+@pytest.mark.slow
+def test_a_change_compares_only_scores_of_one_problem(study, tmp_path, fmu_path):
+    """The demo study was saved before solver versions (version 1): rescored under version 2
+    its tunings get no Change, and a note says why; the headline says whose seeds were rescored."""
+    other = write_runs(tmp_path / "other", [("gps", 0.5, 0.5, 0, 3.0, GPS_01)], name="other", seeds=(4, 5),
+                       extra="solver = 2\n")
+    result = run_compare([study, other], tmp_path / "out", rescore_seeds=(5, 6), fmu_path=fmu_path, workers=1,
+                         settings=EvaluationSettings(seeds=(1,)))
+    table = result.table
+    assert list(table["saved_on"]) == ["seeds 1-3 (study demo)"] * 2 + ["seeds 4, 5 (study other)"]
+    assert table["score_change"][:2].isna().all() and np.isfinite(table.loc[2, "score_change"])
+    assert any(n.startswith("Change left out for demo: cma [0.5, 0.5], demo: gps [0.0, 1.0]: the saved score is "
+                            "of another problem") for n in result.notes)
+    assert any(n.startswith("the saved scores were computed on different seeds or problems") and
+               "on seeds 1-3 (study demo)" in n and "on seeds 4, 5 (study other)" in n for n in result.notes)
+    headline = comparison.format_comparison(result).splitlines()[0]
+    assert headline == "3 tunings, rescored on terrain seeds 5, 6 (2 seeds, of which 5 ridden by the studies " \
+                       "compared: not all fresh)"
 
 
 @pytest.mark.slow

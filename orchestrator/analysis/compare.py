@@ -22,11 +22,11 @@ import pandas as pd
 
 from .. import design, limits
 from ..problem import EvaluationSettings, TuningProblem, format_seed_list, format_speeds
-from ..study.folder import StudyFolder
+from ..study.folder import StudyFolder, find_study
 from ..study.progress import Progress
 from . import rider, telemetry
 from .telemetry import Telemetry
-from .tunings import TUNING_COLUMNS, load_tunings, study_name
+from .tunings import TUNING_COLUMNS, load_tunings, study_name, tunings_and_origins
 
 __all__ = ["CompareResult", "TUNING_COLUMNS", "RIDER_COLUMNS", "PLAUSIBILITY_COLUMNS", "ACTIVE_LIMITS_COLUMN",
            "RESCORE_COLUMNS", "compare_tunings", "load_tunings"]
@@ -36,6 +36,7 @@ RIDER_COLUMNS = ["sag_percent", "tire_compression_percent", "zeta_RH", "zeta_RL"
 EVENT_COLUMNS = RIDER_COLUMNS[-4:]      # means per run over the judging seeds
 PLAUSIBILITY_COLUMNS = ["plausible", "implausible_reasons"]
 ACTIVE_LIMITS_COLUMN = "active_limits"  # only when the settings have constraint limits
+PROVENANCE_COLUMNS = ["saved_on", "rescored_on"]   # what each score was computed on (problem_text)
 RESCORE_COLUMNS = ["rescored_ground_following", "rescored_ride_comfort", "rescored_penalty",
                    "rescored_score", "score_change", "score_change_percent", "rescored_failed",
                    "rescored_reason"]
@@ -55,6 +56,7 @@ class CompareResult:
     telemetry_seeds: tuple[int, ...] = ()    # the first TELEMETRY_SEEDS rescoring seeds, else the first seed
     profiles: pd.DataFrame | None = None     # comparison_profiles.csv, None when not written
     inputs: list = field(default_factory=list)   # the study folders and CSV files compared
+    ridden_seeds: tuple[int, ...] = ()       # every seed the compared tunings' studies rode
 
     @property
     def constrained(self) -> bool:
@@ -75,6 +77,56 @@ def _tuning_telemetry(labels, points, sags, futures, model) -> dict[str, Telemet
             found[label] = telemetry.analyse(traces, x, model, label,
                                              sag_percent=sag if math.isfinite(sag) else None)
     return found
+
+
+def problem_text(settings: EvaluationSettings) -> str:
+    """What a score was computed on: 'seeds 1-20', 'seeds 1-5 at 3, 8 m/s', 'seeds 1-5 on paper and iso-C'."""
+    where = settings.conditions_text
+    return f"seeds {format_seed_list(settings.seeds)}" + (f" {where}" if where else "")
+
+
+UNKNOWN_PROBLEM = "unknown (not from a study)"
+
+
+def _saved_on(problem: TuningProblem | None, origin: Path) -> str:
+    """'seeds 1-20 (study paper)': the seeds and problem of a tuning's saved score."""
+    if problem is None:
+        return UNKNOWN_PROBLEM
+    return f"{problem_text(problem.settings)} (study {study_name(find_study(origin).directory)})"
+
+
+def _saved_problem(origin: Path) -> TuningProblem | None:
+    """The problem a tuning's saved score was computed on: its study's (the input study, or the
+    study a CSV file lies in); None when the input is no study's."""
+    folder = find_study(origin)
+    return _problem_or_none(folder.directory) if folder is not None else None
+
+
+def _score_key(problem: TuningProblem | None, seeds=None) -> str | None:
+    """What decides a score: the settings' fingerprint, the plausibility rules (which change no
+    score) left out, with other seeds if given; None for an unknown problem."""
+    if problem is None:
+        return None
+    settings = dataclasses.replace(problem.settings, plausibility=limits.PLAUSIBLE)
+    return dataclasses.replace(settings, seeds=tuple(seeds) if seeds else settings.seeds).fingerprint()
+
+
+def _provenance_notes(table: pd.DataFrame, keys: list, comparable: list[bool], rescoring: bool) -> list[str]:
+    """Say where scores of different seeds or problems sit in one column, and which changes are left out."""
+    notes = []
+    if len(set(keys)) > 1:
+        groups: dict = {}
+        for key, label, where in zip(keys, table["label"], table["saved_on"]):
+            groups.setdefault((key, where), []).append(label)
+        notes.append("the saved scores were computed on different seeds or problems, so they compare only "
+                     "as far as those agree (--rescore scores every tuning on the same seeds): "
+                     + "; ".join(f"{', '.join(names)} on {where}" for (key, where), names in groups.items()))
+    unlike = [label for label, same in zip(table["label"], comparable) if not same]
+    if rescoring and unlike:
+        notes.append("Change left out for " + ", ".join(unlike) + ": the saved score is of another problem "
+                     "than the rescore (other model, solver, terrain, speeds or limits, or unknown), so the "
+                     "difference would not be the seeds' alone")
+    return notes
 
 
 def _study_notes(inputs, settings: EvaluationSettings, rescore_seeds) -> list[str]:
@@ -202,8 +254,9 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
     ``out_dir/terrain``. ``progress``: None to show the scoring rides done as fits the
     terminal (study/progress.py), False for none."""
     from ..sim import tasks     # here, not above: the reports import this module without fmpy
-    tunings = load_tunings(inputs, all_runs)
+    tunings, origins = tunings_and_origins(inputs, all_runs)
     inputs = [inputs] if isinstance(inputs, (str, os.PathLike)) else list(inputs)
+    saved_problems = {origin: _saved_problem(origin) for origin in dict.fromkeys(origins)}
     notes: list[str] = []
     given, study = problem is not None, None
     if problem is None:
@@ -250,14 +303,21 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
     if scoring.constraint_limits.any:
         judge = dataclasses.replace(problem, settings=scoring)
         table[ACTIVE_LIMITS_COLUMN] = [judge.active_limits(x, point.facts) for x, point in zip(points, judged)]
+    saved_of_row = [saved_problems[origin] for origin in origins]
+    table["saved_on"] = [_saved_on(p, origin) for p, origin in zip(saved_of_row, origins)]
+    keys = [_score_key(p) for p in saved_of_row]
+    rescore_key = _score_key(problem, scoring.seeds)
+    comparable = [_score_key(p, scoring.seeds) == rescore_key and p is not None for p in saved_of_row]
 
     if rescore_seeds is not None:
+        whose = "the config given" if given else f"study {study}" if study else "the default problem"
+        table["rescored_on"] = f"{problem_text(scoring)} ({whose})"
         rows = []
-        for (_, tuning), point in zip(tunings.iterrows(), judged):
+        for (_, tuning), point, like in zip(tunings.iterrows(), judged, comparable):
             weighted = not (pd.isna(tuning["w_gf"]) or pd.isna(tuning["w_rc"]))
             score = point.score((tuning["w_gf"], tuning["w_rc"])) if weighted else math.nan
             saved = tuning["saved_score"]
-            change = score - saved if weighted and pd.notna(saved) and math.isfinite(saved) \
+            change = score - saved if like and weighted and pd.notna(saved) and math.isfinite(saved) \
                 and math.isfinite(score) else math.nan
             rows.append({
                 "rescored_ground_following": point.ground_following,
@@ -270,6 +330,7 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
         for column in RESCORE_COLUMNS:
             table[column] = [r[column] for r in rows]
 
+    notes += _provenance_notes(table, keys, comparable, rescore_seeds is not None)
     notes += _study_notes(inputs, settings, rescore_seeds)
     notes += _judgement_notes(scoring, study, given, rescore_seeds is not None)
     failed = [f"{label} ({point.reason})" for label, point in zip(table["label"], judged)
@@ -284,5 +345,6 @@ def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=
     if untraced:
         notes.append(f"no telemetry (unphysical design, or every run failed on seeds "
                      f"{format_seed_list(traced_seeds)}) for: " + ", ".join(untraced))
+    ridden = sorted({seed for p in saved_problems.values() if p is not None for seed in p.settings.seeds})
     return CompareResult(table, [], out_dir, rescore_seeds, scoring, notes, telemetries, traced_seeds,
-                         inputs=inputs)
+                         inputs=inputs, ridden_seeds=tuple(ridden))

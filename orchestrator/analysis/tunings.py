@@ -173,12 +173,17 @@ def load_tunings(inputs, all_runs: bool = False) -> pd.DataFrame:
     '<study name>: <optimizer> [w_gf, w_rc]' (every run with ``all_runs``, labelled
     '<study name>: <run_id>'). A CSV file gives each of its rows, labelled by its 'label'
     or 'run_id' column, else '<file stem> row N' (N from 0). Labels are made unique."""
+    return tunings_and_origins(inputs, all_runs)[0]
+
+
+def tunings_and_origins(inputs, all_runs: bool = False) -> tuple[pd.DataFrame, list[Path]]:
+    """load_tunings, and for each row the input it came from."""
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]
     inputs = list(inputs)
     if not inputs:
         raise ValueError("nothing to compare: give one or more study directories or tunings CSV files")
-    frames = []
+    frames, origins = [], []
     for item in inputs:
         path = Path(item)
         if path.is_dir():
@@ -187,9 +192,10 @@ def load_tunings(inputs, all_runs: bool = False) -> pd.DataFrame:
             frames.append(read_design_csv(path))
         else:
             raise FileNotFoundError(f"'{item}': no such study directory or CSV file")
+        origins += [path] * len(frames[-1])
     table = pd.concat(frames, ignore_index=True)
     table["label"] = numbered_repeats(table["label"])
-    return table
+    return table, origins
 
 
 def parse_weighting(text: str) -> tuple[float, float]:

@@ -71,21 +71,24 @@ def _weighting(row) -> str:
     return weighting_text(row["w_gf"], row["w_rc"])
 
 
+TEXT_COLUMNS = ("Saved on", "Rescored on", "Plausible", "Active limits")    # left-aligned
+
+
 def _score_rows(result: CompareResult):
-    header = ["Tuning", "Weighting", "Saved score"]
+    header = ["Tuning", "Weighting", "Saved score", "Saved on"]
     rescored = result.rescore_seeds is not None
     if rescored:
-        header += ["GF (rescored)", "RC [m/s^2] (rescored)", "Penalty", "Rescored score", "Change"]
+        header += ["GF (rescored)", "RC [m/s^2] (rescored)", "Penalty", "Rescored score", "Rescored on", "Change"]
     rows = []
     for _, row in result.table.iterrows():
-        cells = [row["label"], _weighting(row), _num(row["saved_score"])]
+        cells = [row["label"], _weighting(row), _num(row["saved_score"]), row["saved_on"]]
         if rescored:
             change = row["score_change"]
             change_text = "n/a" if pd.isna(change) else \
                 f"{change:+.4g}" + ("" if pd.isna(row["score_change_percent"])
                                    else f" ({row['score_change_percent']:+.1f} %)")
             cells += [_num(row["rescored_ground_following"]), _num(row["rescored_ride_comfort"]),
-                      _num(row["rescored_penalty"]), _num(row["rescored_score"]), change_text]
+                      _num(row["rescored_penalty"]), _num(row["rescored_score"]), row["rescored_on"], change_text]
         rows.append(cells)
     return header, rows
 
@@ -122,12 +125,14 @@ def _rider_rows(result: CompareResult, markdown: bool = False):
 
 def _explanations(result: CompareResult) -> list[str]:
     lines = ["Saved score: the score the study recorded for the tuning, on the study's terrain seeds "
-             "(the seeds its optimizers minimized over)."]
+             "(the seeds its optimizers minimized over), which *Saved on* names with the study's speeds "
+             "or terrain mix."]
     if result.rescore_seeds is not None:
         lines.append(f"Rescored: the same tuning on terrain seeds {format_seed_list(result.rescore_seeds)} "
-                     f"({len(result.rescore_seeds)} seeds, mean over them). Change = rescored - saved: a "
-                     "tuning that was fitted to the study's seeds rather than to rough ground in general "
-                     "gets markedly worse on fresh seeds. Some change is expected from the terrain alone.")
+                     f"({freshness(result)}; mean over them). Change = rescored - saved, given only where "
+                     "the two differ in their seeds alone: a tuning that was fitted to the study's seeds "
+                     "rather than to rough ground in general gets markedly worse on fresh seeds. Some "
+                     "change is expected from the terrain alone.")
     lines.append("Sag: static compression of the suspension under the frame mass, in % of the travel; "
                  "tire compression: static compression of the tire, in % of its unloaded height.")
     lines.append("zeta: damping ratio b / (2 sqrt(m1 k1)) of each damping coefficient; ! marks a ratio "
@@ -162,7 +167,7 @@ def _markdown(result: CompareResult) -> str:
                                   ("On the bike", _rider_rows(result, markdown=True))):
         align = ["l"] + ["r"] * (len(header) - 1)
         if title == "Scores":
-            align[1] = "l"
+            align = ["l" if i < 2 or name in TEXT_COLUMNS else "r" for i, name in enumerate(header)]
         if title == "On the bike":     # the plausibility and the active limits are text
             align[header.index("Plausible"):] = ["l"] * (len(header) - header.index("Plausible"))
         parts += [f"## {title}", "", markdown_table(header, rows, align), ""]
@@ -182,11 +187,22 @@ def _markdown(result: CompareResult) -> str:
     return "\n".join(parts)
 
 
+def freshness(result: CompareResult) -> str:
+    """'20 seeds no compared study rode', or which of the rescoring seeds are a study's own."""
+    ridden = sorted(set(result.rescore_seeds) & set(result.ridden_seeds))
+    count = len(result.rescore_seeds)
+    if not ridden:
+        return f"{count} seed{'s' if count != 1 else ''} no compared study rode"
+    if len(ridden) == count:
+        return f"all {count} ridden by the studies compared: not fresh terrain"
+    return f"{count} seeds, of which {format_seed_list(ridden)} ridden by the studies compared: not all fresh"
+
+
 def format_comparison(result: CompareResult) -> str:
     """The comparison's tables as plain text for a terminal."""
     def text_table(header, rows):
         widths = [max(len(str(c)) for c in column) for column in zip(header, *rows)]
-        left = {0} | {i for i, name in enumerate(header) if name in ("Plausible", "Active limits")}
+        left = {0} | {i for i, name in enumerate(header) if name in TEXT_COLUMNS}
         line = lambda cells: "  ".join(str(c).ljust(w) if i in left else str(c).rjust(w)
                                        for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
         return "\n".join([line(header), "  ".join("-" * w for w in widths), *map(line, rows)])
@@ -194,8 +210,7 @@ def format_comparison(result: CompareResult) -> str:
     count = len(result.table)
     head = f"{count} tuning{'s' if count != 1 else ''}"
     if result.rescore_seeds is not None:
-        head += (f", rescored on terrain seeds {format_seed_list(result.rescore_seeds)} "
-                 f"({len(result.rescore_seeds)} seeds the optimizers did not see)")
+        head += f", rescored on terrain seeds {format_seed_list(result.rescore_seeds)} ({freshness(result)})"
     blocks = [head, ""]
     for title, rows in (("Scores", _score_rows(result)), ("Design parameters", _parameter_rows(result)),
                         ("On the bike", _rider_rows(result))):
