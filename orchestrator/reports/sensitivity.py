@@ -3,9 +3,10 @@
 
 The figure has one small panel per parameter: the score against the parameter's value,
 the design marked, the values where a point breaks a limit (a damping ratio or a
-[constraints] limit: the penalty jumps), is implausible or fails shaded, and the 1 % window
-drawn as a band under its score level. The k1 panel has the sag each spring rate gives on
-its top axis.
+[constraints] limit: the penalty jumps), is implausible or fails shaded, the points that
+bisection added (where a limit ends the window) marked, and the 1 % window drawn as a band
+under its score level, each end's kind in the title. The k1 panel has the sag each spring
+rate gives on its top axis.
 """
 from __future__ import annotations
 
@@ -31,17 +32,28 @@ WINDOW_LINE = "#41ab5d"
 LIMIT_COLOUR = style.RIM            # breaks a damping-ratio or [constraints] limit: the penalty jumps
 IMPLAUSIBLE_COLOUR = style.AIR      # implausible: judged, not penalized
 FAILED_COLOUR = "#525252"
+BISECTION_COLOUR = "#d94801"
 CURVE_COLOUR = style.FRAME
 OFF_SCALE_SHARE = 0.06              # the top of a panel where off-scale points are drawn
 UNITS = {p.name: p.unit for p in design.PARAMETERS}
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
-    """A sensitivity CSV, its text columns read as text (empty, not NaN)."""
-    text = ("parameter", "reason", "implausible_reasons", "broken_limits", "active_limits")
+    """A sensitivity CSV, its text columns read as text (empty, not NaN). A table written before
+    the sweeps had bisection points and recorded their ends' kinds gets the columns it lacks:
+    no bisection point, and an end's kind known only when it was open."""
+    text = ("parameter", "reason", "implausible_reasons", "broken_limits", "active_limits",
+            "window_low_end", "window_high_end")
     table = read_csv_exact(path, dtype={column: str for column in text})
+    for side in ("low", "high"):
+        if f"window_{side}_end" not in table and f"window_{side}_open" in table:
+            table[f"window_{side}_end"] = np.where(table[f"window_{side}_open"], sensitivity.OPEN, "")
+    for column, default in sensitivity.ADDED_COLUMNS.items():
+        if column not in table:
+            table[column] = default
     for column in text:
-        table[column] = table[column].fillna("")
+        if column in table:
+            table[column] = table[column].fillna("")
     return table
 
 
@@ -54,7 +66,7 @@ def tables_in(paths, notes: list[str] | None = None) -> list[tuple[tuple[float, 
     for path in map(Path, paths):
         try:
             table = read_table(path)
-            missing = set(sensitivity.COLUMNS) - set(table.columns)
+            missing = set(sensitivity.COLUMNS) - set(table.columns)      # read_table fills the added ones
             if missing:
                 raise ValueError(f"it lacks {', '.join(sorted(missing))}")
         except (ValueError, OSError) as error:
@@ -80,7 +92,7 @@ def figure(table: pd.DataFrame, path: str | Path, title: str | None = None) -> P
             ax.set_axis_off()
             continue
         _panel(ax, rows, name)
-    fig.legend(handles=_legend_handles(), loc="outside lower center", ncols=6, fontsize=8, frameon=False)
+    fig.legend(handles=_legend_handles(), loc="outside lower center", ncols=4, fontsize=8, frameon=False)
     style.title(fig, title, f"Sensitivity around the best design of {weighting_text(*weights)}: "
                             f"score against each parameter alone, the others held")
     return style.save(fig, path)
@@ -98,6 +110,9 @@ def _panel(ax, rows: pd.DataFrame, name: str) -> None:
         ax.axhline(level, color=WINDOW_LINE, lw=1.0, ls="--")
     shown = np.isfinite(scores) & (scores <= high)
     ax.plot(values[shown], scores[shown], "-o", color=CURVE_COLOUR, ms=3, lw=1.2)
+    bisected = shown & rows["bisection"].to_numpy(bool)
+    if bisected.any():
+        ax.plot(values[bisected], scores[bisected], "d", color=BISECTION_COLOUR, ms=4, zorder=4)
     top = high + (high - low) * OFF_SCALE_SHARE
     for off, marker, colour in ((~shown & np.isfinite(scores), "^", LIMIT_COLOUR),
                                 (~np.isfinite(scores), "x", FAILED_COLOUR)):
@@ -147,7 +162,7 @@ def _shade(ax, values: np.ndarray, rows: pd.DataFrame) -> None:
 
 
 def _panel_title(row) -> str:
-    """'+-10 %: +0.23 % / -0.21 %' and the window, '…46 to 131…' with … at an open end."""
+    """'+-10 %: +0.23 % / -0.21 %' and the window, '46 (bound) to 131 (bound)' (window_text)."""
     minus, plus = (_percent_text(row[f"change_{side}_10_percent"]) for side in ("minus", "plus"))
     return f"-10 %: {minus}, +10 %: {plus}\nwindow {window_text(row)}"
 
@@ -156,12 +171,20 @@ def _percent_text(value: float) -> str:
     return "n/a" if not math.isfinite(value) else f"{value:+.3g} %"
 
 
+# What ends a window, beside the end's value; a bare value is where the score crossed the level.
+END_NOTES = {sensitivity.BOUND: " (bound)", sensitivity.LIMIT: " (limit)", sensitivity.FAILURE: " (failure)"}
+
+
 def window_text(row) -> str:
-    """The 1 % window as '0.341 to 0.711'; '…' marks an end where the sweep ended inside it."""
+    """The 1 % window as '6.792 (limit) to 7.032': '…' marks an end where the sweep ended inside
+    it (it goes on beyond), '(bound)' one at the parameter's [constraints] bound, '(limit)' one
+    where a limit's penalty begins (located by bisection), '(failure)' one where the next point
+    failed; a bare value is where the score crossed the 1 % level."""
     if not math.isfinite(row["window_low"]):
         return "n/a"
-    low = ("…" if bool(row["window_low_open"]) else "") + f"{row['window_low']:.4g}"
-    high = f"{row['window_high']:.4g}" + ("…" if bool(row["window_high_open"]) else "")
+    low, high = (f"{row[f'window_{side}']:.4g}" for side in ("low", "high"))
+    low = "…" + low if bool(row["window_low_open"]) else low + END_NOTES.get(row["window_low_end"], "")
+    high = high + ("…" if bool(row["window_high_open"]) else END_NOTES.get(row["window_high_end"], ""))
     return f"{low} to {high}"
 
 
@@ -182,6 +205,7 @@ def _sag_axis(ax, rows: pd.DataFrame) -> None:
 def _legend_handles() -> list:
     return [Line2D([], [], color=CURVE_COLOUR, marker="o", ms=3, label="score"),
             Line2D([], [], color="black", marker="*", ls="", ms=10, label="the design"),
+            Line2D([], [], color=BISECTION_COLOUR, marker="d", ls="", ms=4, label="bisection point (a limit's edge)"),
             Patch(color=WINDOW_COLOUR, label="1 % window (score within 1 % of the design's, - -)"),
             Patch(color=LIMIT_COLOUR, alpha=style.RIM_ALPHA, label="breaks a limit: damping ratio or [constraints] (^: off scale)"),
             Patch(color=IMPLAUSIBLE_COLOUR, alpha=0.45, label="implausible"),
@@ -258,7 +282,8 @@ def summary_lines(table: pd.DataFrame, png: str, csv: str) -> list[str]:
 
 
 def lowest_text(row) -> str:
-    """Where the sweep scored lowest, when that beats the design: '-5.2 % at 131'; else '-'."""
+    """Where the sweep scored lowest (a bisection point just inside a limit counts), when that
+    beats the design: '-5.2 % at 131'; else '-'."""
     lowest, best = row["lowest_score"], row["design_score"]
     if not (math.isfinite(best) and best and lowest < best):
         return "-"

@@ -186,8 +186,11 @@ def _summary(study: StudyResults, t1: Table1, t2: pd.DataFrame, t2_md: str, conv
 
 _SENSITIVITY_TEXT = ("Each parameter swept alone around the weighting's best, the others held: the score's "
                      "change for a -10 % and a +10 % move (in % of the best's score), and the 1 % window, the "
-                     "values over which the score stays within 1 % of the best's (… where the sweep ends "
-                     "inside it; docs/reading_results.md, Sensitivity).")
+                     "values over which the score stays within 1 % of the best's, each end marked by what "
+                     "ends it: … where the sweep ends inside it (open), (bound) at the parameter's [constraints] "
+                     "bound, (limit) where a limit's penalty begins (located by bisection), (failure) before a "
+                     "failed point, and a bare value where the score crosses the 1 % level "
+                     "(docs/reading_results.md, Sensitivity).")
 
 
 def _profile_lines(profiles: list[Path]) -> list[str]:
