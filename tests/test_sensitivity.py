@@ -1,8 +1,10 @@
 """Sensitivity around a design: the sweeps' grid, the window and the +-10 % changes against a
-hand-built score, the scoring (each point once), the figure from the CSV alone, and (slow)
-the study's sweeps, their resume and `simulate --sensitivity`."""
+hand-built score, the window's ends (the score, a limit located by bisection, a bound, a
+failure, open), the scoring (each point once), the figure from the CSV alone, a real sweep's
+edge at the sag limit, and (slow) the study's sweeps, their resume and `simulate --sensitivity`."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -123,6 +125,8 @@ def test_a_flat_score_has_an_open_window_and_a_failed_neighbour_closes_it():
     assert sensitivity.window(values, np.full(5, 7.0), 3.0) == (1.0, 5.0, True, True)
     scores = np.array([7.0, 7.0, 7.0, 7.0, math.inf])
     assert sensitivity.window(values, scores, 3.0) == (1.0, 4.0, True, False)
+    low, high = sensitivity.window_edges(values, scores, 3.0)
+    assert (low.kind, high.kind, high.beyond) == ("open", "failure", 5.0)
     assert all(math.isnan(v) for v in sensitivity.window(values, np.full(5, math.inf), 3.0)[:2])
 
 
@@ -207,6 +211,173 @@ def test_the_sensitivity_key_defaults_to_true_is_checked_and_changes_no_fingerpr
     assert config.fingerprint(config.resolve(without_key)) == config.fingerprint(old)   # an older study
     with pytest.raises(config.ConfigError, match="study.sensitivity must be true or false"):
         config.load(None, {"study.sensitivity": "yes"})
+
+
+# ---- The window's ends: a limit located by bisection, a bound -----------------------------------
+
+LIMITED = TUNED.copy()
+LIMITED[3] = 0.9          # b_RL: 1.5 times it breaks zeta_RL < 1, inside its sweep
+
+
+def limited_scorer(problem, objective):
+    """GF = objective(x) with RC 0, and the penalty the evaluator would give: the damping ratios'
+    and the [constraints]', the sag being the frame's static balance (physics.sag_for_k1)."""
+    s = problem.settings
+
+    def score(points):
+        results = []
+        for x in map(design.as_vector, points):
+            facts = dataclasses.replace(limits.RideFacts.unknown(10.0),
+                                        sag_percent=physics.sag_for_k1(x[0] * 1e3, s.model))
+            penalty = design.penalty(x, s.model.m1, s.constraints) + limits.penalty(
+                limits.checks(s.constraint_limits, x, facts), s.constraints.penalty_weight)
+            results.append(PointResult(x, float(objective(x)), 0.0, float(penalty), False, "", facts=facts,
+                                       plausible=True))
+        return results
+    return score
+
+
+def softer_is_better(x):
+    """Lower with a softer spring, flat in everything else: the best lies on the sag limit."""
+    return 2.0 + 0.3 * (x[0] - LIMITED[0])
+
+
+def limited_rows(objective=softer_is_better, problem=REALISTIC, x=LIMITED) -> pd.DataFrame:
+    return pd.DataFrame(sensitivity.sweep_around({(1.0, 0.0): x}, problem, limited_scorer(problem, objective))[(1.0, 0.0)])
+
+
+def parameter_rows(rows: pd.DataFrame, name: str) -> pd.DataFrame:
+    return rows[rows["parameter"] == name].sort_values("value")
+
+
+def test_a_sag_limit_ends_the_window_where_bisection_locates_it():
+    k1 = parameter_rows(limited_rows(), "k1")
+    summary = k1.iloc[0]
+    at_limit = physics.k1_for_sag(35.0, REALISTIC.settings.model) / 1e3
+    assert summary["window_low_end"] == "limit" and not summary["window_low_open"]
+    assert at_limit <= summary["window_low"] <= at_limit * (1 + sensitivity.RESOLUTION)   # just inside
+    beyond = k1[k1["value"] < summary["window_low"]].iloc[-1]                # the bracket's other side
+    assert summary["window_low"] - beyond["value"] <= sensitivity.RESOLUTION * summary["window_low"]
+    assert beyond["value"] < at_limit
+    assert beyond["broken_limits"].startswith("sag ") and beyond["bisection"]
+    assert 0 < k1["bisection"].sum() <= sensitivity.MAX_BISECTIONS
+    # The best value inside the window is the one just inside the limit, and it beats the design.
+    assert summary["lowest_value"] == summary["window_low"] and summary["lowest_score"] < summary["design_score"]
+    assert summary["window_high_end"] == "score"      # the straight line, as fine as the grid
+
+
+def test_a_damping_ratio_limit_ends_the_window_where_bisection_locates_it():
+    b_rl = parameter_rows(limited_rows(), "b_RL")
+    summary = b_rl.iloc[0]
+    critical = 2.0 * math.sqrt(REALISTIC.settings.model.m1 * LIMITED[0] * 1e3) / 1e3     # zeta_RL = 1
+    assert summary["window_high_end"] == "limit" and summary["window_low_end"] == "open"
+    assert critical * (1 - sensitivity.RESOLUTION) <= summary["window_high"] < critical
+    assert b_rl[b_rl["value"] > summary["window_high"]].iloc[0]["broken_limits"].startswith("zeta_RL")
+
+
+def test_a_sweep_that_ends_inside_the_window_at_a_bound_is_closed_by_it_not_open():
+    k2 = parameter_rows(limited_rows(), "k2").iloc[0]          # flat in k2, swept over [46, 131]
+    assert (k2["window_low"], k2["window_high"]) == (46.0, 131.0)
+    assert (k2["window_low_end"], k2["window_high_end"]) == ("bound", "bound")
+    assert not k2["window_low_open"] and not k2["window_high_open"]
+    assert sensitivity_report.window_text(k2) == "46 (bound) to 131 (bound)"
+    unbounded = parameter_rows(limited_rows(problem=PAPER), "k2").iloc[0]
+    assert (unbounded["window_low_end"], unbounded["window_high_end"]) == ("open", "open")
+    assert unbounded["window_low_open"] and unbounded["window_high_open"]
+    assert sensitivity_report.window_text(unbounded) == "…30.85 to 92.55…"
+
+
+def test_a_window_the_score_closes_inside_a_limits_cell_ends_where_the_score_crosses():
+    # Steep below the design: the 1 % level is crossed at k1 = 6.846, before the sag limit
+    # (6.79) that the grid's next point (6.51) breaks; bisection follows the score there.
+    def steep(x):
+        return 2.0 + 5.0 * max(LIMITED[0] - x[0], 0.0)
+
+    k1 = parameter_rows(limited_rows(steep), "k1")
+    summary = k1.iloc[0]
+    assert summary["window_low_end"] == "score" and k1["bisection"].any()
+    assert summary["window_low"] == pytest.approx(LIMITED[0] - 0.02 / 5.0, rel=1e-12)   # a straight line's crossing
+
+
+def test_the_bisection_stops_at_its_budget(monkeypatch):
+    monkeypatch.setattr(sensitivity, "RESOLUTION", 0.0)        # never narrow enough
+    counts = limited_rows().groupby("parameter")["bisection"].sum()
+    assert counts["k1"] == counts["b_RL"] == sensitivity.MAX_BISECTIONS
+    assert counts.drop(["k1", "b_RL"]).eq(0).all()
+
+
+def test_bisection_points_are_scored_once_in_rounds_and_the_table_is_the_same_every_time(tmp_path):
+    calls = []
+    scorer = limited_scorer(REALISTIC, softer_is_better)
+
+    def counting(points):
+        calls.append([sensitivity.design_key(p) for p in points])
+        return scorer(points)
+
+    known = {sensitivity.design_key(LIMITED): scorer([LIMITED])[0]}
+    weightings = {(1.0, 0.0): LIMITED, (0.5, 0.5): LIMITED}
+    tables = sensitivity.sweep_around(weightings, REALISTIC, counting, known)
+    scored = [key for batch in calls for key in batch]
+    assert len(scored) == len(set(scored)) and sensitivity.design_key(LIMITED) not in scored
+    grid, *rounds = calls
+    assert rounds and all(len(batch) <= 2 for batch in rounds)   # the two limits' middles, shared by the weightings
+    again = sensitivity.sweep_around(weightings, REALISTIC, scorer, known)
+    for weights in weightings:
+        first = sensitivity.write_table(tmp_path / "first.csv", tables[weights]).read_bytes()
+        assert sensitivity.write_table(tmp_path / "again.csv", again[weights]).read_bytes() == first
+
+
+def test_a_table_written_before_the_window_ends_had_kinds_is_still_drawn(tmp_path):
+    tables = sensitivity.sweep_around({(1.0, 0.0): LIMITED}, REALISTIC, limited_scorer(REALISTIC, softer_is_better))
+    path = sensitivity.write_table(tmp_path / "sensitivity_w1-0.csv", tables[(1.0, 0.0)])
+    older = pd.read_csv(path).drop(columns=list(sensitivity.ADDED_COLUMNS))
+    older.loc[older["parameter"] == "k2", ["window_low_open", "window_high_open"]] = True   # a bound was open then
+    older.to_csv(path, index=False)
+    notes = []
+    [(_, table, _)] = sensitivity_report.tables_in([path], notes)
+    assert not notes and not table["bisection"].any()
+    ends = table.drop_duplicates("parameter").set_index("parameter")
+    assert (ends["window_low_end"] == np.where(ends["window_low_open"], "open", "")).all()
+    assert sensitivity_report.window_text(ends.loc["b_RH"]) == "…0.365 to 1.095…"     # as it read then
+    assert sensitivity_report.window_text(ends.loc["k2"]) == "…46 to 131…"
+
+
+def test_the_figure_marks_the_bisection_points_and_names_each_end(tmp_path, monkeypatch):
+    tables = sensitivity.sweep_around({(1.0, 0.0): LIMITED}, REALISTIC, limited_scorer(REALISTIC, softer_is_better))
+    drawn = []
+    monkeypatch.setattr(sensitivity_report.style, "save", lambda fig, path: drawn.append(fig) or Path(path))
+    [(_, table, _)] = sensitivity_report.write_sweeps(tables, tmp_path)
+    panels = {ax.get_xlabel().split(" [")[0]: ax for ax in drawn[0].axes if ax.get_xlabel()}
+    k1 = table[(table["parameter"] == "k1") & table["bisection"] & (table["broken_limits"] == "")]
+    marked = [line for line in panels["k1"].get_lines() if line.get_marker() == "d"]
+    assert len(marked) == 1 and sorted(marked[0].get_xdata()) == sorted(k1["value"])
+    assert "(limit) to" in panels["k1"].get_title() and "46 (bound) to 131 (bound)" in panels["k2"].get_title()
+    assert not [line for line in panels["b_RH"].get_lines() if line.get_marker() == "d"]
+
+
+def test_a_real_sweep_ends_k1s_window_at_the_k1_of_35_percent_sag(fmu_path, tmp_path):
+    """The FMU's own static sag, solved for 35 % with brentq, against the bisection's edge."""
+    from scipy.optimize import brentq
+    from orchestrator.analysis import sensitivity as simulate_sweeps
+    from orchestrator.sim.evaluator import Evaluator
+    settings = dataclasses.replace(REALISTIC.settings.with_duration(1.0), seeds=(1,))
+    problem = dataclasses.replace(REALISTIC, settings=settings)
+    rows = pd.DataFrame(simulate_sweeps.sweep_design(TUNED, problem, [(0.5, 0.5)], tmp_path / "terrain",
+                                                     fmu_path, workers=2)[(0.5, 0.5)])
+    evaluator = Evaluator(settings, tmp_path / "terrain")
+    try:
+        def sag_above_35(k1):
+            return limits.sag_percent(evaluator.static_outputs(np.array([k1, *TUNED[1:]]))) - 35.0
+        at_limit = brentq(sag_above_35, 6.0, 7.5, xtol=1e-9)
+    finally:
+        evaluator.close()
+    k1 = parameter_rows(rows, "k1").iloc[0]
+    assert k1["window_low_end"] == "limit"
+    assert k1["window_low"] == pytest.approx(at_limit, rel=1e-3)
+    assert abs(k1["window_low"] / at_limit - 1) <= 2 * sensitivity.RESOLUTION
+    assert k1["lowest_value"] == k1["window_low"] and k1["lowest_score"] < k1["design_score"]
+    k2 = parameter_rows(rows, "k2").iloc[0]
+    assert (k2["window_low_end"], k2["window_high_end"]) == ("bound", "bound")
 
 
 # ---- Slow: a study's sweeps, their resume, simulate --sensitivity -----------------------------
