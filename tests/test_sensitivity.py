@@ -456,6 +456,7 @@ def test_a_finished_study_resumed_sweeps_what_it_lacks_and_scores_no_study_point
     from orchestrator.study.runner import Study
     swept, _ = studies
     before = {p.name: p.read_bytes() for p in (swept / "reports").glob("sensitivity_*.csv")}
+    assert pd.read_csv(swept / "reports" / "sensitivity_w1-0.csv")["bisection"].any()   # resumed too
     (swept / "reports" / "sensitivity_w1-0.csv").unlink()
     study_points = set(map(tuple, pd.read_csv(swept / "evaluations.csv")[list(design.NAMES)].to_numpy()))
     for expect_sweeps in (True, False):
@@ -519,3 +520,31 @@ def test_simulate_sensitivity_on_a_studys_best_reproduces_the_studys_sweeps(stud
     assert result.returncode == 0, result.stderr
     assert [p.name for p in out.glob("sensitivity_*.csv")] == ["sensitivity_w0.5-0.5.csv"]
     assert (out / "sensitivity_w0.5-0.5.csv").read_bytes() == (swept / "reports" / "sensitivity_w0.5-0.5.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_the_realistic_quick_study_ends_k1s_window_at_35_percent_sag_and_k2s_at_its_bounds(fmu_path, tmp_path):
+    from scipy.optimize import brentq
+    from orchestrator.sim.evaluator import Evaluator
+    result = cli("run", "--config", "configs/realistic.toml", "--quick", "--out", tmp_path, "--workers", "2",
+                 "--no-progress")
+    assert result.returncode == 0, result.stderr
+    reports = tmp_path / "realistic-quick" / "reports"
+    rows = pd.read_csv(reports / "sensitivity_w0.5-0.5.csv")
+    k1 = parameter_rows(rows, "k1").iloc[0]
+    x = k1[list(design.NAMES)].to_numpy(float)
+    evaluator = Evaluator(REALISTIC.settings, tmp_path / "terrain")
+    try:
+        def sag_above_35(value):
+            return limits.sag_percent(evaluator.static_outputs(np.array([value, *x[1:]]))) - 35.0
+        at_limit = brentq(sag_above_35, 6.0, 7.5, xtol=1e-9)
+    finally:
+        evaluator.close()
+    assert k1["window_low_end"] == "limit"
+    assert k1["window_low"] == pytest.approx(at_limit, rel=1e-3)
+    summary = (reports / "summary.md").read_text()
+    weighting = summary[summary.index("- [0.5, 0.5]"):]
+    k2_line = next(line for line in weighting.splitlines() if line.startswith("| k2 |"))
+    assert "46 (bound) to 131 (bound)" in k2_line
+    k1_line = next(line for line in weighting.splitlines() if line.startswith("| k1 |"))
+    assert f"{k1['window_low']:.4g} (limit) to" in k1_line
