@@ -260,8 +260,9 @@ def window_edges(values, scores, design_value: float, tolerance: float = WINDOW,
       has brought the two points close;
     - FAILURE at the last point inside when the first outside failed;
     - BOUND at the sweep's end, inside the window, when that end is the parameter's bound
-      (bounds: its (lo, hi), within SAME of the design's value: the grid keeps no point that
-      close to an anchor), OPEN at any other end of the sweep.
+      (bounds: its (lo, hi)) to within SAME times the design's value (the grid leaves out a
+      bound that close to one of its anchors, which then ends the sweep), beyond which the
+      penalty applies; OPEN at any other end of the sweep.
     NO_EDGE twice when the design's own score is not finite."""
     order = np.argsort(values, kind="stable")
     values, scores = np.asarray(values, float)[order], np.asarray(scores, float)[order]
