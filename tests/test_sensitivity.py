@@ -58,7 +58,9 @@ def test_k2_spans_the_constraint_bounds_and_dampers_half_to_one_and_a_half():
 
 
 def test_a_bound_reaching_past_zero_gives_no_unphysical_point():
-    problem = config.problem_of(config.load(None, {"constraints.bounds": {"b_RH": [-1.0, 2.0]}}))
+    # A config refuses such a bound (study/config.py); a problem built in code may still hold one.
+    bounds = limits.Limits(bounds=(("b_RH", -1.0, 2.0),))
+    problem = dataclasses.replace(PAPER, settings=dataclasses.replace(PAPER.settings, constraint_limits=bounds))
     [sweep] = [s for s in sensitivity.sweeps(TUNED, problem) if s.parameter == "b_RH"]
     assert min(sweep.values) > 0 and max(sweep.values) == 2.0 and len(sweep.values) >= 9
 
