@@ -169,3 +169,50 @@ def test_simulate_with_a_bad_config_is_one_error_line(tmp_path):
     result = cli("simulate", "--config", study, "--out", tmp_path / "sim")
     assert result.returncode == 2
     assert result.stderr.strip().startswith("error: terrain.iso_class") and "\n" not in result.stderr.strip()
+
+
+def simulate_in_process(design_text: str, out, fmu_path, monkeypatch, capsys) -> tuple[dict, str]:
+    """`simulate --design DESIGN` on seed 1, in this process: the suptitle of every figure it
+    writes (by file name) and what it prints."""
+    from pathlib import Path
+
+    from orchestrator import cli as commands
+    from orchestrator.reports import style
+    titles = {}
+    real_save = style.save
+
+    def save(fig, path):
+        titles[Path(path).name] = fig.get_suptitle()
+        return real_save(fig, path)
+
+    monkeypatch.setattr(style, "save", save)
+    status = commands.main(["simulate", "--design", design_text, "--seeds", "1", "--out", str(out),
+                            "--fmu", str(fmu_path), "--no-progress"])
+    assert status == 0
+    return titles, capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_a_failed_ride_says_failed_in_its_figures_and_prints_no_statistic_of_it(fmu_path, tmp_path,
+                                                                                 monkeypatch, capsys):
+    """The huge damper of the issue stops its ride within milliseconds (max_steps)."""
+    titles, stdout = simulate_in_process("b_RL=1e9,b_CL=1e9", tmp_path, fmu_path, monkeypatch, capsys)
+    assert set(titles) == {"seed_0001_positions.png", "seed_0001_travel.png", "seed_0001_damping.png",
+                           "telemetry.png"}
+    for name, title in titles.items():
+        assert re.match(r"FAILED at t = 0\.0\d+ s on seed 1: max_steps integrator steps", title), (name, title)
+    assert "FAILED: seed 1:" in stdout
+    assert "the ride on seed 1 failed at t = 0.0" in stdout
+    for statistic in ("HSC", "LSR", "peak frame acceleration", "never left the ground"):
+        assert statistic not in stdout, statistic
+    assert "sag" in stdout                   # the design at rest is real, and still printed
+
+
+@pytest.mark.slow
+def test_a_calm_ride_prints_its_statistics_and_no_failure(fmu_path, tmp_path, monkeypatch, capsys):
+    titles, stdout = simulate_in_process("k1=4.4,b_RL=0.24", tmp_path, fmu_path, monkeypatch, capsys)
+    assert len(titles) == 4 and not any("FAILED" in title for title in titles.values())
+    assert titles["telemetry.png"].startswith("Telemetry: design k1=4.4")
+    assert re.search(r"simulated, seed 1: HSC \d+\.\d, LSC \d+\.\d, LSR \d+\.\d, HSR \d+\.\d", stdout)
+    assert printed(stdout, "peak frame acceleration", "m/s^2") > 0
+    assert "FAILED" not in stdout and "failed at" not in stdout

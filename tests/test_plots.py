@@ -393,19 +393,59 @@ def test_simulate_titles_its_figures_with_the_design_and_the_seed(trace, tmp_pat
     titles = []
     real = run_figures.plot_run
 
-    def plot_run(trace, params, directory, stem, title=None):
+    def plot_run(trace, params, directory, stem, title=None, failure=None):
         titles.append(title)
-        return real(trace, params, directory, stem, title)
+        return real(trace, params, directory, stem, title, failure=failure)
 
     monkeypatch.setattr(run_figures, "plot_run", plot_run)
     monkeypatch.setattr(simulation, "ride_table", lambda report: pd.DataFrame())
     monkeypatch.setattr(simulation, "summary_rows", lambda report: [])
     x = design.DEFAULT
     report = SimpleNamespace(problem=SimpleNamespace(settings=SimpleNamespace(model=ModelConstants())),
-                             point=SimpleNamespace(x=x), traces={3: trace}, telemetry=None)
+                             point=SimpleNamespace(x=x), traces={3: trace}, telemetry=None, trace_failures={})
     simulation._write_files(report, tmp_path)
     [title] = titles
     assert "seed 3" in title and f"k1={x[0]:.3g}" in title and f"v_cross_C={x[-1]:.3g}" in title
     assert (tmp_path / "figures" / "seed_0003_travel.png").is_file()
     fig = run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"], f"{title}: travel")
     assert "seed 3" in fig._suptitle.get_text()
+
+
+# ----------------------------------------------------------------- a failed ride
+
+FAILURE_REASON = ("integration stopped at t = 0.016 s of 10 s: max_steps integrator steps taken before "
+                  "the communication point (999 steps accepted, 1 rejected)")
+
+
+def run_figure_objects(trace, failure=None) -> dict:
+    """The three run figures (Figs. 2-4) of a trace, unsaved, by kind."""
+    return {"positions": run_figures.positions_figure(trace, "seed 1: positions", failure),
+            "travel": run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"], "seed 1: travel", failure),
+            "damping": run_figures.damping_figure(trace, PARAMS, "seed 1: damping", failure)}
+
+
+def test_the_figures_of_a_failed_ride_say_failed_with_its_time_and_reason(trace):
+    from orchestrator.analysis.failed_ride import RideFailure
+    failure = RideFailure(0.016, FAILURE_REASON, seed=1)
+    for kind, fig in run_figure_objects(trace.iloc[:17], failure).items():
+        title = fig.get_suptitle()
+        assert title.startswith("FAILED at t = 0.016 s on seed 1: max_steps integrator"), kind
+        assert title.endswith(f"seed 1: {kind}"), kind
+        notes = [t.get_text() for t in fig.axes[0].texts if t.get_gid() == "failure_note"]
+        assert notes == [failure.note()], kind
+
+
+def test_the_figures_of_a_calm_ride_say_nothing_of_failure(trace):
+    for kind, fig in run_figure_objects(trace).items():
+        assert fig.get_suptitle() == f"seed 1: {kind}"
+        assert not [t for ax in fig.axes for t in ax.texts if t.get_gid() == "failure_note"], kind
+
+
+def test_plot_run_hands_the_failure_to_each_figure(trace, tmp_path, monkeypatch):
+    from orchestrator.analysis.failed_ride import RideFailure
+    from orchestrator.reports import style
+    titles = []
+    monkeypatch.setattr(style, "save", lambda fig, path: titles.append(fig.get_suptitle()) or path)
+    failure = RideFailure(0.016, FAILURE_REASON, seed=1)
+    run_figures.plot_run(trace.iloc[:17], PARAMS, tmp_path, "seed01", "seed 1", failure=failure)
+    assert len(titles) == 3 and all(t.startswith("FAILED at t = 0.016 s") for t in titles)

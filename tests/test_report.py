@@ -3,6 +3,7 @@ figures, studies in progress, and the error for a directory that is not a study.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -73,7 +74,7 @@ def write_study(directory, scores, finished=None, name="synthetic", budget=None,
         budget_line = f"budget = {budget}\n" if budget else ""
         (directory / "config.toml").write_text(
             f'[study]\nname = "{name}"\n{budget_line}\n[model]\nm1 = 50.0\ndamping_steepness = 100.0\n\n'
-            "[evaluation]\nseeds = [1, 2, 3, 4, 5]\n")
+            "[evaluation]\nseeds = [1, 2, 3, 4, 5]\nduration = 1.0\n")     # the rides of synthetic_trace
     return directory
 
 
@@ -541,3 +542,27 @@ def test_reweighted_finds_the_point_another_run_asked(tmp_path):
     assert reweighted.summary_lines(table.reset_index()) == [
         "- [0.0, 1.0]: the point gps_w0.5-0.5_t0 asked at call 2 scores 5 under it, better than its own "
         "runs' best 5.5 (gps_w0-1_t0)"]
+
+
+def test_the_figures_of_a_best_whose_traced_ride_failed_say_so(tmp_path, monkeypatch):
+    """The study's own trace figures: a best's trace that ends before the study's ride length
+    is of a ride that failed, and its figures and telemetry sheet say so; a whole one's do not."""
+    from orchestrator.reports import figures, style
+    directory = write_study(tmp_path / "study", {("gps", W10, 0): [0.9, 0.2], ("gps", W55, 0): [4.0, 3.3]})
+    study = reports.load_study(directory)
+    best = reports.table2(study.bests)
+    (directory / "traces").mkdir()
+    for _, row in best.iterrows():
+        trace = synthetic_trace([row[c] for c in reports.TABLE2_PARAMETER_COLUMNS])
+        if row["w_gf"] == 1.0:
+            trace = trace.iloc[:251]                     # the ride stopped at 0.25 s of 1 s
+        trace.to_csv(directory / "traces" / f"best_w{row['w_gf']:g}-{row['w_rc']:g}_seed1.csv", index=False)
+    titles = {}
+    monkeypatch.setattr(style, "save", lambda fig, path: titles.setdefault(Path(path), fig.get_suptitle()))
+    notes = []
+    figures.trace_figures(study, best, tmp_path / "reports", notes)
+    failed = [title for path, title in titles.items() if "w1-0" in str(path)]
+    calm = [title for path, title in titles.items() if "w0.5-0.5" in str(path)]
+    assert len(failed) == 4 and len(calm) == 4             # three ride figures and the sheet each
+    assert all(t.startswith("FAILED at t = 0.25 s on seed 1: the ride stopped before its end") for t in failed)
+    assert not any("FAILED" in t for t in calm)

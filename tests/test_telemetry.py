@@ -280,3 +280,43 @@ def test_simulate_refuses_a_bad_measured_file_before_simulating(tmp_path):
     assert result.returncode == 2
     assert result.stderr.startswith("error: ") and "ride.csv, line 3: time 0 s does not increase" in result.stderr
     assert not (tmp_path / "sim").exists()
+
+
+# --------------------------------------------------------------------------- failed rides
+
+FMU_DISCARD = ("integration stopped at t = 0.00101503568 s of 10 s: max_steps integrator steps taken "
+               "before the communication point (999981 steps accepted, 19 rejected)")
+
+
+def test_a_failure_is_named_by_its_time_and_its_reason_without_the_fmu_repeats():
+    from orchestrator.analysis.failed_ride import TITLE_REASON_LENGTH, RideFailure
+    failure = RideFailure(0.00101503568, FMU_DISCARD, seed=1)
+    assert failure.short_reason == "max_steps integrator steps taken before the communication point"
+    assert failure.note() == ("the ride on seed 1 failed at t = 0.00102 s:\n"
+                              "max_steps integrator steps taken before the communication point")
+    title = failure.title()
+    assert title.startswith("FAILED at t = 0.00102 s on seed 1: max_steps integrator")
+    assert title.endswith("...") and len(title.split(": ", 1)[1]) <= TITLE_REASON_LENGTH + 3
+    assert failure.titled("Telemetry: soft").splitlines() == [title, "Telemetry: soft"]
+
+
+def test_a_trace_that_ends_before_its_ride_is_a_failure_and_a_complete_one_is_not():
+    from orchestrator.analysis import failed_ride
+    complete = trace(time=np.linspace(0.0, 10.0, 11))
+    assert failed_ride.of_trace(complete, 10.0) is None
+    cut = failed_ride.of_trace(complete.iloc[:4], 10.0, seed=3)
+    assert (cut.time, cut.seed) == (3.0, 3)
+    assert cut.short_reason == failed_ride.UNRECORDED          # a study records no reason
+    assert failed_ride.of_trace(complete.iloc[:0], 10.0).time == 0.0
+
+
+def test_the_telemetry_of_a_failed_ride_keeps_its_numbers_and_its_failure():
+    """The tables are written as computed; the failure goes with them to the sheet."""
+    from orchestrator.analysis.failed_ride import RideFailure
+    failure = RideFailure(0.3, FMU_DISCARD)
+    short = trace(v_net=[0.1, 0.2, 0.3, 0.4])
+    failed = telemetry.analyse([short], X, MODEL, "failed", failure=failure)
+    calm = telemetry.analyse([short], X, MODEL, "failed")
+    assert failed.failure is failure and calm.failure is None
+    pd.testing.assert_frame_equal(failed.zones, calm.zones)
+    pd.testing.assert_frame_equal(failed.summary, calm.summary)

@@ -279,3 +279,41 @@ def test_the_sheet_shows_time_on_the_rim():
 def test_a_measured_record_knows_no_rim_time(simulated, measured):
     table = airtime_table(telemetry_sheet.telemetry_figure(simulated, measured))
     assert table["time on rim"][1] == "n/a" and table["rim strikes"][1] == "n/a"
+
+
+# --------------------------------------------------------------------------- a failed ride
+
+def failed_telemetry() -> Telemetry:
+    """A grounded design's numbers (they would say the tire never left the ground) of a ride
+    that failed after 16 ms."""
+    from orchestrator.analysis.failed_ride import RideFailure
+    sheet = synthetic_telemetry(airtimes=(), bottom_outs=0)
+    sheet.failure = RideFailure(0.016, "integration stopped at t = 0.016 s of 10 s: max_steps integrator "
+                                       "steps taken before the communication point (999 steps accepted, "
+                                       "1 rejected)", seed=1)
+    return sheet
+
+
+def failure_notes(ax) -> list[str]:
+    return [t.get_text() for t in ax.texts if t.get_gid() == "failure_note"]
+
+
+def test_the_sheet_of_a_failed_ride_says_failed_and_shows_no_statistic(tmp_path):
+    failed = failed_telemetry()
+    fig = telemetry_sheet.telemetry_figure(failed, title="Telemetry: grounded")
+    title = fig.get_suptitle()
+    assert title.startswith("FAILED at t = 0.016 s on seed 1: max_steps") and "Telemetry: grounded" in title
+    for ax in fig.axes:
+        assert failure_notes(ax) == [failed.failure.note()], ax.get_title(loc="left")
+        assert not ax.patches and not ax.lines, "a failed ride's panel draws no data"
+    texts = texts_of(fig)
+    assert not any(t.startswith(zone) for t in texts for zone in ZONES), "no damper-zone share"
+    assert "the tire never left the ground" not in texts and not any("bottom-outs " in t for t in texts)
+    assert_png(telemetry_sheet.plot_telemetry(failed, tmp_path / "failed.png"))
+
+
+def test_the_sheet_of_a_calm_ride_says_nothing_of_failure(simulated):
+    fig = telemetry_sheet.telemetry_figure(simulated, title="Telemetry: soft")
+    assert fig.get_suptitle() == "Telemetry: soft"
+    assert "FAILED" not in " ".join(texts_of(fig))
+    assert not any(failure_notes(ax) for ax in fig.axes)

@@ -94,10 +94,12 @@ _TRACED = ("peak_frame_acceleration",)
 
 
 def format_summary(summary: dict[str, float], traced_seeds: Sequence[int] = (),
-                   events_note: str = "", conditions: str = "") -> str:
+                   events_note: str = "", conditions: str = "", traced_failure: str = "") -> str:
     """The summary as indented lines under a heading per source; traced_seeds are the
     seeds the traced numbers come from, events_note is added to the ride events' heading,
-    conditions (if given, 'at 3, 5 m/s' or 'on paper and iso-C') says where the scored runs rode."""
+    conditions (if given, 'at 3, 5 m/s' or 'on paper and iso-C') says where the scored runs rode.
+    traced_failure, if given, says that a traced ride failed: it is printed in place of the
+    traced numbers, which would be of a ride that did not happen."""
     static = {k: v for k, v in summary.items() if k in _STATIC}
     traced = {k: v for k, v in summary.items() if k in _TRACED}
     events = {k: v for k, v in summary.items()
@@ -115,7 +117,7 @@ def format_summary(summary: dict[str, float], traced_seeds: Sequence[int] = (),
     if traced:
         seeds = list(traced_seeds)
         lines += [f"  over the traced seed{_plural(len(seeds))} {format_seed_list(seeds)}:",
-                  *_lines(traced)]
+                  *([f"    none: {traced_failure}"] if traced_failure else _lines(traced))]
     return "\n".join(lines)
 
 

@@ -12,7 +12,7 @@ reports/simulation.py writes what this computes.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
@@ -21,7 +21,8 @@ from .. import design, limits
 from ..problem import TuningProblem, format_seed_list
 from ..sim.outcomes import PointResult, failed_point
 from ..study.progress import Progress
-from . import rider, telemetry
+from . import failed_ride, rider, telemetry
+from .failed_ride import RideFailure
 from .telemetry import Telemetry
 
 
@@ -35,6 +36,13 @@ class SimulationReport:
     active_limits: str = ""              # the [constraints] limits the design sits on or beyond
     telemetry: Telemetry | None = None   # over the traced seeds; None without traces
     measured: Telemetry | None = None    # the user's measured record, if given
+    trace_failures: dict[int, RideFailure] = field(default_factory=dict)   # traced rides that failed
+
+    @property
+    def trace_failure(self) -> RideFailure | None:
+        """The first traced ride that failed: its figures, the telemetry over the traces and
+        the printed traced numbers say so instead of showing statistics of it."""
+        return next(iter(self.trace_failures.values()), None)
 
     @property
     def tags(self) -> tuple[str, ...]:
@@ -60,13 +68,16 @@ def simulate_design(x, problem: TuningProblem, terrain_dir: str | Path, trace_se
             Progress(rides, "ride", "simulate", enabled=progress) as rides_done:
         future = tasks.submit_counting_rides(pool, rides_done.count, rides, tasks.inspect_in_worker, x,
                                              trace_seeds, trace_interval)
-        point, static, traces = tasks.result_or(future, lambda lost: (failed_point(x, str(lost)), {}, {}))
+        point, static, traced = tasks.result_or(future, lambda lost: (failed_point(x, str(lost)), {}, {}))
+    traces = {seed: ride.trace for seed, ride in traced.items()}
+    failures = {seed: failed_ride.of_outcome(ride, seed) for seed, ride in traced.items() if ride.failed}
     summary = {}
     if static:
         summary = {**rider.static_summary(x, static, problem.settings.model.m1),
                    **rider.event_summary(point.rides), **rider.traced_summary(list(traces.values()))}
     active = "" if point.failed else problem.active_limits(x, point.facts)
-    report = SimulationReport(point, problem, static, traces, summary, active, measured=measured)
+    report = SimulationReport(point, problem, static, traces, summary, active, measured=measured,
+                              trace_failures=failures)
     report.telemetry = design_telemetry(report)
     return report
 
@@ -78,4 +89,4 @@ def design_telemetry(report: SimulationReport) -> Telemetry | None:
     seeds = format_seed_list(report.traces)
     return telemetry.analyse(list(report.traces.values()), report.point.x, report.problem.settings.model,
                              f"simulated, seed{'s' if len(report.traces) > 1 else ''} {seeds}",
-                             sag_percent=limits.sag_percent(report.static))
+                             sag_percent=limits.sag_percent(report.static), failure=report.trace_failure)

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from .. import design
+from .failed_ride import RideFailure
 
 ZONES = ("HSC", "LSC", "LSR", "HSR")
 ZONE_COLUMNS = ("zone", "time_percent", "mean_abs_velocity")
@@ -73,6 +74,9 @@ class Telemetry:
     rim_time: float = 0.0
     rim_strikes: int = 0
     traced_time: float = math.nan      # s, the time the records stand for
+    # A traced ride that failed: the numbers above are of its part before the failure, so the
+    # sheet shows the failure instead of them (analysis/failed_ride.py).
+    failure: RideFailure | None = None
 
 
 @dataclass
@@ -232,12 +236,14 @@ def _uniformly_sampled(time, values) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------- analysis
 
 def analyse(traces: list[pd.DataFrame], x, model, label: str,
-            sag_percent: float | None = None) -> Telemetry:
+            sag_percent: float | None = None, failure: RideFailure | None = None) -> Telemetry:
     """Telemetry of design x over its traces (the FMU's outputs, columns time, x1, v_net, gap).
 
     model gives m1 and m2 (kg), e.g. evaluation.ModelConstants. sag_percent is the static
     sag; by default the travel at the first sample of the first trace, which is the static
-    equilibrium when the runs start in it (start_mode 'equilibrium')."""
+    equilibrium when the runs start in it (start_mode 'equilibrium'). failure, if given, is
+    that of a traced ride that stopped early; it is kept with the numbers (the tables are
+    written as computed) for the sheet to show instead of them."""
     if not traces:
         raise ValueError("telemetry needs at least one trace")
     records = [_simulated_record(trace) for trace in traces]
@@ -246,8 +252,10 @@ def analyse(traces: list[pd.DataFrame], x, model, label: str,
     rim_time, rim_strikes = rim_contact(traces, records)
     if sag_percent is None:
         sag_percent = float(records[0].travel[0])
-    return _telemetry(records, label, crossovers_of(x), sag_percent, airtimes, True,
-                      natural_frequencies(x, model.m1, model.m2), rim_time, rim_strikes)
+    analysed = _telemetry(records, label, crossovers_of(x), sag_percent, airtimes, True,
+                          natural_frequencies(x, model.m1, model.m2), rim_time, rim_strikes)
+    analysed.failure = failure
+    return analysed
 
 
 def rim_contact(traces: list[pd.DataFrame], records: list[_Record]) -> tuple[float, int]:

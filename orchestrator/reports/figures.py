@@ -15,7 +15,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from .. import design, limits
-from ..analysis import telemetry
+from ..analysis import failed_ride, telemetry
+from ..analysis.failed_ride import RideFailure
 from ..physics import implied_k1
 from ..study.results import best_tag, read_best_static
 from . import run_figures, style
@@ -99,12 +100,14 @@ def trace_figures(study: StudyResults, best: pd.DataFrame, out: Path,
         x = [row[col] for col in TABLE2_PARAMETER_COLUMNS]
         params = {**constants, **design.to_fmu_parameters(x)}
         traces = {path: _read_trace(path, row, params, constants, notes) for path in files}
+        failures = {path: _trace_failure(study, path, trace) for path, trace in traces.items() if trace is not None}
         for path, trace in traces.items():
             if trace is not None:
-                figures.append(_best_design_figures(path, trace, row, tag, params, out, drawer))
+                figures.append(_best_design_figures(path, trace, row, tag, params, out, drawer, failures[path]))
         drawn = [t for t in traces.values() if t is not None and len(t) > 1]
         if drawn:
-            _telemetry_sheet(study, drawn, x, weights, files, tag, drawer)
+            failure = next((f for f in failures.values() if f is not None), None)
+            _telemetry_sheet(study, drawn, x, weights, files, tag, drawer, failure)
     return figures
 
 
@@ -124,32 +127,46 @@ def _read_trace(path: Path, row: pd.Series, params: dict, constants: dict, notes
     return trace
 
 
+def _trace_seed(path: Path) -> str:
+    """The seed of a best's trace file, best_w<w_gf>-<w_rc>_seed<N>.csv."""
+    return path.stem.rsplit("_seed", 1)[-1]
+
+
+def _trace_failure(study: StudyResults, path: Path, trace: pd.DataFrame) -> RideFailure | None:
+    """The failure of a best's traced ride, seen from its trace ending before the study's ride
+    length (the study records no reason beside a trace)."""
+    seed = _trace_seed(path)
+    return failed_ride.of_trace(trace, study.problem.settings.duration,
+                                seed=int(seed) if seed.isdigit() else None)
+
+
 def _best_design_figures(path: Path, trace: pd.DataFrame, row: pd.Series, tag: str, params: dict,
-                         out: Path, drawer=INLINE) -> tuple[str, list[Path]]:
-    text, seed = row["weighting"], path.stem.rsplit("_seed", 1)[-1]
+                         out: Path, drawer=INLINE, failure: RideFailure | None = None) -> tuple[str, list[Path]]:
+    text, seed = row["weighting"], _trace_seed(path)
     title = f"Best {text} ({display_name(row['optimizer'])}, {row['run_id']}), seed {seed}"
     return f"{text}, seed {seed}", run_figures.plot_run(trace, params, out, f"{tag}_seed{seed}", title,
-                                                        drawer=drawer)
+                                                        drawer=drawer, failure=failure)
 
 
 def _telemetry_sheet(study: StudyResults, traces: list[pd.DataFrame], x, weights, files, tag: str,
-                     drawer=INLINE) -> Path:
+                     drawer=INLINE, failure: RideFailure | None = None) -> Path:
     """The telemetry sheet of a best over its traces, with the sag the study recorded beside
-    them, into <study>/telemetry/<tag>/ (the folder returned)."""
+    them, into <study>/telemetry/<tag>/ (the folder returned); failure, that of a traced ride
+    that stopped early, is shown instead of the statistics."""
     static = read_best_static(study.directory / "traces", weights)
-    seeds = ", ".join(path.stem.rsplit("_seed", 1)[-1] for path in files)
+    seeds = ", ".join(_trace_seed(path) for path in files)
     directory = study.directory / "telemetry" / tag
     drawer.submit(telemetry_sheet, traces, list(x), study.problem.settings.model,
                   f"{study.name} {tag}, seed {seeds}", limits.sag_percent(static) if static else None,
-                  directory)
+                  directory, failure)
     return directory
 
 
 def telemetry_sheet(traces: list[pd.DataFrame], x, model, label: str, sag_percent: float | None,
-                    directory: Path) -> list[Path]:
+                    directory: Path, failure: RideFailure | None = None) -> list[Path]:
     """A design's telemetry over its traces: its tables and sheet (telemetry.csv,
     telemetry_summary.csv, telemetry.png) in directory."""
-    sheet = telemetry.analyse(traces, x, model, label, sag_percent=sag_percent)
+    sheet = telemetry.analyse(traces, x, model, label, sag_percent=sag_percent, failure=failure)
     return write_sheet(sheet, directory)
 
 

@@ -11,10 +11,14 @@ v_cross_C`` and optionally ``damping_steepness``.
 - :func:`plot_damping`    net suspension rate with the damping curve (Fig. 4)
 - :func:`plot_run`        the three above for one ride
 
+A failed ride (one that stopped before its end) is drawn as far as it went: each figure says
+FAILED in its title, with the time reached and the reason, and its first panel says so too.
+
 Shading in the positions and travel figures marks the ride events of the trace: grey where
 the tire is off the ground (x2 > 1), red where it is fully compressed and the rim is on the
 ground (x2 <= 0). Each appears in the legend only when the trace has it.
-:func:`positions_figure` and :func:`travel_figure` return those two figures unsaved.
+:func:`positions_figure`, :func:`travel_figure` and :func:`damping_figure` return the figures
+unsaved.
 """
 from __future__ import annotations
 
@@ -30,11 +34,12 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FuncFormatter
 
+from ..analysis.failed_ride import RideFailure
 from ..physics import damping_curve
 from . import style
 from .drawing import INLINE
 
-__all__ = ["plot_damping", "plot_positions", "plot_run",
+__all__ = ["damping_figure", "plot_damping", "plot_positions", "plot_run",
            "plot_travel", "positions_figure", "travel_figure"]
 
 _MULTIPLIER_FLOOR = 1e-3            # lower end of the spring multiplier axis
@@ -105,6 +110,16 @@ def _tire_thickness(trace: pd.DataFrame) -> float | None:
     return value if value > 0 else None
 
 
+def _title(fig: Figure, title: str | None, default: str, failure: RideFailure | None) -> None:
+    """The figure's title; a failed ride's says FAILED, when and why, and its first panel
+    carries the failure's note, so that the trace cannot be read as a whole ride."""
+    if failure is None:
+        style.title(fig, title, default)
+        return
+    style.title(fig, failure.titled(title or default), default)
+    style.failure_note(fig.axes[0], failure.note())
+
+
 def _finish_time_axis(ax, time: np.ndarray) -> None:
     ax.set_xlabel("Time [s]")
     if time.size and np.isfinite(time).all():
@@ -114,7 +129,8 @@ def _finish_time_axis(ax, time: np.ndarray) -> None:
 
 # --------------------------------------------------------------------------- Fig. 2
 
-def positions_figure(trace: pd.DataFrame, title: str | None = None) -> Figure:
+def positions_figure(trace: pd.DataFrame, title: str | None = None,
+                     failure: RideFailure | None = None) -> Figure:
     """Ground, wheel and frame position against time (the paper's Fig. 2) as a Figure;
     fig.axes are the panels (a)-(c).
 
@@ -174,13 +190,14 @@ def positions_figure(trace: pd.DataFrame, title: str | None = None) -> Figure:
     ax_wheel.set_ylim(bottom - 0.05 * (top - bottom), top + 0.45 * (top - bottom))
     _finish_time_axis(ax_wheel, t)
 
-    style.title(fig, title, "Ground, wheel and frame position")
+    _title(fig, title, "Ground, wheel and frame position", failure)
     return fig
 
 
-def plot_positions(trace: pd.DataFrame, path: str | Path, title: str | None = None) -> Path:
+def plot_positions(trace: pd.DataFrame, path: str | Path, title: str | None = None,
+                   failure: RideFailure | None = None) -> Path:
     """Write :func:`positions_figure` of the trace as a PNG."""
-    return style.save(positions_figure(trace, title), path)
+    return style.save(positions_figure(trace, title, failure), path)
 
 
 # --------------------------------------------------------------------------- Fig. 3
@@ -195,7 +212,8 @@ def _limits_showing(values: np.ndarray, low: float, high: float, margin: float) 
     return low - pad, high + pad
 
 
-def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None = None) -> Figure:
+def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None = None,
+                  failure: RideFailure | None = None) -> Figure:
     """Suspension travel, tire height and the spring multipliers (the paper's Fig. 3) as a
     Figure; fig.axes are the panels (a)-(c) on a common time axis.
 
@@ -256,14 +274,14 @@ def travel_figure(trace: pd.DataFrame, k1: float, k2: float, title: str | None =
         panel.grid(True, alpha=0.3)
     _finish_time_axis(ax_mult, t)
 
-    style.title(fig, title, "Suspension travel and tire displacement")
+    _title(fig, title, "Suspension travel and tire displacement", failure)
     return fig
 
 
 def plot_travel(trace: pd.DataFrame, k1: float, k2: float, path: str | Path,
-                title: str | None = None) -> Path:
+                title: str | None = None, failure: RideFailure | None = None) -> Path:
     """Write :func:`travel_figure` of the trace as a PNG."""
-    return style.save(travel_figure(trace, k1, k2, title), path)
+    return style.save(travel_figure(trace, k1, k2, title, failure), path)
 
 
 # --------------------------------------------------------------------------- Fig. 4
@@ -292,7 +310,13 @@ def rate_range(v_net: np.ndarray, crossovers: Sequence[float]) -> tuple[float, f
 
 
 def plot_damping(trace: pd.DataFrame, params: Mapping[str, float], path: str | Path,
-                 title: str | None = None) -> Path:
+                 title: str | None = None, failure: RideFailure | None = None) -> Path:
+    """Write :func:`damping_figure` of the trace as a PNG."""
+    return style.save(damping_figure(trace, params, title, failure), path)
+
+
+def damping_figure(trace: pd.DataFrame, params: Mapping[str, float], title: str | None = None,
+                   failure: RideFailure | None = None) -> Figure:
     """Net suspension rate against time beside the damping curve (the paper's Fig. 4).
 
     The two panels share the rate axis: the left shows v_net(t), the right the damping
@@ -372,17 +396,19 @@ def plot_damping(trace: pd.DataFrame, params: Mapping[str, float], path: str | P
                       va="center", fontsize="x-small", color="0.25", zorder=5)
     ax_b.legend(loc="best", fontsize="x-small", markerscale=1.5)
 
-    style.title(fig, title, "Net suspension motion rate and damping coefficient")
-    return style.save(fig, path)
+    _title(fig, title, "Net suspension motion rate and damping coefficient", failure)
+    return fig
 
 
 # --------------------------------------------------------------------------- one run
 
 def plot_run(trace: pd.DataFrame, params: Mapping[str, float], directory: str | Path,
-             stem: str, title: str | None = None, drawer=INLINE) -> list[Path]:
+             stem: str, title: str | None = None, drawer=INLINE,
+             failure: RideFailure | None = None) -> list[Path]:
     """Write the three run figures as ``{stem}_positions.png``, ``{stem}_travel.png`` and
     ``{stem}_damping.png`` in ``directory`` (created if missing). ``title``, if given,
-    prefixes each figure's own title. ``drawer`` draws them (reports/drawing.py; by default
+    prefixes each figure's own title; ``failure``, that of a ride that stopped early, is
+    named in each (:func:`_title`). ``drawer`` draws them (reports/drawing.py; by default
     now, in this process)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -391,8 +417,9 @@ def plot_run(trace: pd.DataFrame, params: Mapping[str, float], directory: str | 
         return None if title is None else f"{title}: {default}"
 
     paths = [directory / f"{stem}_{kind}.png" for kind in ("positions", "travel", "damping")]
-    drawer.submit(plot_positions, trace, paths[0], titled("ground, wheel and frame position"))
+    drawer.submit(plot_positions, trace, paths[0], titled("ground, wheel and frame position"), failure)
     drawer.submit(plot_travel, trace, float(params["k1"]), float(params["k2"]), paths[1],
-                  titled("suspension travel and tire displacement"))
-    drawer.submit(plot_damping, trace, dict(params), paths[2], titled("net suspension rate and damping"))
+                  titled("suspension travel and tire displacement"), failure)
+    drawer.submit(plot_damping, trace, dict(params), paths[2], titled("net suspension rate and damping"),
+                  failure)
     return paths

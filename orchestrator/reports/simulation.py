@@ -72,7 +72,8 @@ def _write_files(report: SimulationReport, out_dir: Path) -> None:
         (out_dir / "traces").mkdir(exist_ok=True)
         trace.to_csv(out_dir / "traces" / f"seed_{seed:04d}.csv", index=False)
         run_figures.plot_run(trace, params, out_dir / "figures", f"seed_{seed:04d}",
-                             f"{short_design(report.point.x)}\nseed {seed}")
+                             f"{short_design(report.point.x)}\nseed {seed}",
+                             failure=report.trace_failures.get(seed))
     if report.telemetry is not None:
         seeds = ", ".join(str(seed) for seed in report.traces)
         telemetry_sheet.write_sheet(report.telemetry, out_dir, measured=report.measured,
@@ -108,7 +109,8 @@ def format_report(report: SimulationReport, out_dir: Path) -> str:
             note = f"{ride_name(last.seed, report.problem.settings.condition(last.condition))} failed and is left out"
         lines.append("on the bike:")
         lines.append(rider.format_summary(report.summary, list(report.traces), note,
-                                          report.problem.settings.conditions_text))
+                                          report.problem.settings.conditions_text,
+                                          traced_failure=_failure_text(report)))
     if report.telemetry is not None:
         lines.append(format_zones(report))
     written = "scores.csv, summary.csv" + (", traces/, figures/" if report.traces else "")
@@ -128,12 +130,27 @@ def _verdict_line(report: SimulationReport) -> str:
     return text
 
 
+def _failure_text(report: SimulationReport) -> str:
+    """The traced ride's failure on one line, as the printed summary gives it; '' if none."""
+    failure = report.trace_failure
+    return "" if failure is None else _one_line(failure.note())
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
 def format_zones(report: SimulationReport) -> str:
-    """Time in each damper zone, simulated and (if given) measured."""
+    """Time in each damper zone, simulated and (if given) measured; of a failed traced ride,
+    its failure instead of the shares (they would be of a ride that did not happen)."""
     lines = ["time in the damper zones (% of the traced time; telemetry.png):"]
     for sheet in (report.telemetry, report.measured):
-        if sheet is not None:
-            shares = ", ".join(f"{zone} {share:.1f}" for zone, share in
-                               zip(sheet.zones["zone"], sheet.zones["time_percent"]))
-            lines.append(f"  {sheet.label}: {shares}")
+        if sheet is None:
+            continue
+        if sheet.failure is not None:
+            lines.append(f"  {sheet.label}: none, {_one_line(sheet.failure.note())}")
+            continue
+        shares = ", ".join(f"{zone} {share:.1f}" for zone, share in
+                           zip(sheet.zones["zone"], sheet.zones["time_percent"]))
+        lines.append(f"  {sheet.label}: {shares}")
     return "\n".join(lines)

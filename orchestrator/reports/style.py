@@ -36,6 +36,7 @@ REGIME_COLOURS = {             # background bands of the damping regimes
     "RH": "#c6dbef",
 }
 IMPLAUSIBLE = "#b2182b"        # a tuning no rider could fit
+FAILED = "#b2182b"             # a ride that stopped before its end
 RATE = "#08519c"               # net suspension rate v_net (damping figure, comparison scores)
 SIMULATED = "#2171b5"          # the telemetry sheet's simulated record
 MEASURED = "#e6550d"           # ... and a measured one drawn beside it
@@ -90,6 +91,14 @@ def _lay_out(fig: Figure) -> None:
 
 def title(fig: Figure, text: str | None, default: str) -> None:
     fig.suptitle(default if text is None else text)
+
+
+def failure_note(ax, note: str, y: float = 0.5) -> None:
+    """A failed ride's note on a panel, where its statistics (or beside its trace) would be:
+    boxed and centred, in the failure's colour. Its gid, "failure_note", lets tests find it."""
+    ax.text(0.5, y, note, transform=ax.transAxes, ha="center", va="center", fontsize="small",
+            color=FAILED, fontweight="bold", zorder=10, gid="failure_note",
+            bbox=dict(facecolor="white", edgecolor=FAILED, alpha=0.92, pad=4))
 
 
 def optimizer_colours(names: Sequence[str]) -> dict[str, str]:

@@ -40,6 +40,10 @@ _SPECTRUM_REACH = 4.0       # the spectrum is drawn up to this many times the un
 _SPECTRUM_MIN_TOP = 20.0    # Hz, and at least this far
 _ZONE_LABEL_ROWS = (0.97, 0.77)   # axes heights of the two rows of zone labels
 _WIDE_END_BIN = 4.0         # an end bin this many typical widths wide holds a far tail
+_HEADINGS = ("(a) travel: where the suspension spends its time",
+             "(b) velocity and damper zones: share of time",
+             "(c) airtimes, rim contact and bottom-outs",
+             "(d) travel spectrum and natural frequencies")
 
 
 # --------------------------------------------------------------------------- histograms
@@ -160,7 +164,7 @@ def _travel_panel(ax, simulated: Telemetry, measured: Telemetry | None) -> None:
     _overflow_notes(ax, simulated, measured)
     ax.set_xlabel("Travel [% of stroke] (0 extended, 100 fully compressed)")
     ax.set_ylabel(_time_label(histograms, width, "%"))
-    ax.set_title("(a) travel: where the suspension spends its time", loc="left", fontsize="medium")
+    ax.set_title(_HEADINGS[0], loc="left", fontsize="medium")
     ax.grid(True, alpha=0.3)
     if measured:
         ax.legend(loc="center right", fontsize="x-small")
@@ -240,7 +244,7 @@ def _velocity_panel(ax, simulated: Telemetry, measured: Telemetry | None) -> Non
     _label_zones(ax, simulated, measured, bounds, low, high)
     ax.set_xlabel("Net suspension rate $v_{net}$ [m/s] (< 0 compression, > 0 rebound)")
     ax.set_ylabel(_time_label(histograms, width, "m/s"))
-    ax.set_title("(b) velocity and damper zones: share of time", loc="left", fontsize="medium")
+    ax.set_title(_HEADINGS[1], loc="left", fontsize="medium")
     ax.grid(True, axis="y", alpha=0.3)
     if measured:
         ax.legend(loc="center right", fontsize="x-small")
@@ -364,7 +368,7 @@ def _airtime_panel(ax, simulated: Telemetry, measured: Telemetry | None) -> None
                     xy=(0.0, 0.0), xycoords=table, xytext=(0, -8), textcoords="offset points",
                     ha="left", va="top", fontsize="small", color=style.RIM_TEXT, fontweight="bold",
                     gid="rim_note")
-    ax.set_title("(c) airtimes, rim contact and bottom-outs", loc="left", fontsize="medium")
+    ax.set_title(_HEADINGS[2], loc="left", fontsize="medium")
     ax.grid(True, alpha=0.3)
 
 
@@ -407,7 +411,7 @@ def _spectrum_panel(ax, simulated: Telemetry, measured: Telemetry | None) -> Non
                     ha="left", va="bottom", fontsize="x-small", rotation=90)
     ax.set_xlabel("Frequency [Hz]")
     ax.set_ylabel("Travel amplitude [% of stroke]")
-    ax.set_title("(d) travel spectrum and natural frequencies", loc="left", fontsize="medium")
+    ax.set_title(_HEADINGS[3], loc="left", fontsize="medium")
     ax.grid(True, which="major", alpha=0.35)
     ax.grid(True, which="minor", alpha=0.12)
     if measured:
@@ -418,26 +422,38 @@ def _spectrum_panel(ax, simulated: Telemetry, measured: Telemetry | None) -> Non
 
 def telemetry_figure(telemetry: Telemetry, measured: Telemetry | None = None,
                      title: str | None = None) -> Figure:
-    """The telemetry sheet of one design as a Figure; fig.axes are the panels (a)-(d)."""
+    """The telemetry sheet of one design as a Figure; fig.axes are the panels (a)-(d). The
+    sheet of a failed ride says FAILED in its title and shows the failure in every panel
+    instead of the statistics of a ride that did not happen."""
     for given in (telemetry, measured):
         if given is not None:
             _validate(given)
     fig = style.figure(13.0, 9.0)
     grid = fig.add_gridspec(2, 5, height_ratios=[1.15, 1.0])
-    ax_travel = fig.add_subplot(grid[0, :2])
-    ax_velocity = fig.add_subplot(grid[0, 2:])
-    ax_air = fig.add_subplot(grid[1, :2])
-    ax_spectrum = fig.add_subplot(grid[1, 2:])
-    _travel_panel(ax_travel, telemetry, measured)
-    _velocity_panel(ax_velocity, telemetry, measured)
-    _airtime_panel(ax_air, telemetry, measured)
-    _spectrum_panel(ax_spectrum, telemetry, measured)
-    style.title(fig, title, f"Telemetry: {telemetry.label}")
+    panels = (fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[0, 2:]),
+              fig.add_subplot(grid[1, :2]), fig.add_subplot(grid[1, 2:]))
+    default = f"Telemetry: {telemetry.label}"
+    if telemetry.failure is not None:
+        for ax, heading in zip(panels, _HEADINGS):
+            _failed_panel(ax, heading, telemetry.failure)
+        style.title(fig, telemetry.failure.titled(title or default), default)
+        return fig
+    for ax, draw in zip(panels, (_travel_panel, _velocity_panel, _airtime_panel, _spectrum_panel)):
+        draw(ax, telemetry, measured)
+    style.title(fig, title, default)
     if measured is not None:
         # A figure-level label, so the layout makes room for it.
         fig.supxlabel(f"{MODEL_CAVEAT}  |  {measured.label}: as recorded. "
                       "Compare shapes, not exact values.", fontsize="small", color="0.15")
     return fig
+
+
+def _failed_panel(ax, heading: str, failure) -> None:
+    """A panel of a failed ride's sheet: its heading and the failure, no statistic."""
+    ax.set_title(heading, loc="left", fontsize="medium")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    style.failure_note(ax, failure.note())
 
 
 def plot_telemetry(telemetry: Telemetry, path: str | Path, measured: Telemetry | None = None,

@@ -83,18 +83,19 @@ def traces_in_worker(x, seeds, interval: float) -> list[pd.DataFrame]:
 
 
 def inspect_in_worker(x, trace_seeds, interval: float, note_rides: bool = False):
-    """A design looked at whole: its score, static equilibrium and traces on trace_seeds
-    (a failed ride's trace too, up to where it failed)."""
+    """A design looked at whole: its score, static equilibrium and traced rides on trace_seeds
+    (seed -> RideOutcome with its trace; a failed ride's trace stops where it failed, and the
+    outcome says when and why)."""
     evaluator = worker_evaluator()
     ride_done = ride_notes() if note_rides else None
     point = evaluator.evaluate(x, on_ride=ride_done)
     static = evaluator.static_outputs(x)
-    traces = {}
+    traced = {}
     for seed in trace_seeds:
-        traces[seed] = evaluator.ride(x, seed, interval).trace
+        traced[seed] = evaluator.ride(x, seed, interval)
         if ride_done:
             ride_done()
-    return point, static, traces
+    return point, static, traced
 
 
 # ---- The pool and its results ---------------------------------------------------------------
