@@ -449,3 +449,47 @@ def test_plot_run_hands_the_failure_to_each_figure(trace, tmp_path, monkeypatch)
     failure = RideFailure(0.016, FAILURE_REASON, seed=1)
     run_figures.plot_run(trace.iloc[:17], PARAMS, tmp_path, "seed01", "seed 1", failure=failure)
     assert len(titles) == 3 and all(t.startswith("FAILED at t = 0.016 s") for t in titles)
+
+
+# ----------------------------------------------------------------- curves that hide each other
+
+def _step_curve(calls: int, drops: dict[int, float], start: float = 4.1):
+    """A best-so-far curve over calls 1..calls that falls to drops[call] at each call given."""
+    best = np.full(calls, start)
+    for call, value in sorted(drops.items()):
+        best[call - 1:] = value
+    return np.arange(1, calls + 1), best
+
+
+def _pso_firefly_histories():
+    """The quick study's [0.5, 0.5]: Firefly reaches PSO's best (PSO's call 9) at its call 17."""
+    return {"GPS": _step_curve(60, {3: 4.0, 20: 3.4}), "PSO": _step_curve(60, {4: 3.88, 9: 3.742}),
+            "Firefly": _step_curve(60, {7: 3.88, 17: 3.742})}
+
+
+def test_a_shared_tail_starts_where_the_curves_meet_for_good():
+    pso, firefly = _pso_firefly_histories()["PSO"], _pso_firefly_histories()["Firefly"]
+    assert figures.shared_tail_start(pso, firefly) == 17
+    assert figures.shared_tail_start(firefly, pso) == 17
+    # Meeting at the start point's score and parting later hides nothing: no shared tail.
+    assert figures.shared_tail_start(_step_curve(60, {5: 3.0}), _step_curve(60, {8: 3.5})) is None
+    assert figures.shared_tail_start(_step_curve(10, {}, np.inf), _step_curve(10, {}, np.inf)) is None
+
+
+def test_the_convergence_figure_names_a_partial_overlap_and_dashes_the_hidden_curve():
+    fig = figures.convergence_figure(_pso_firefly_histories())
+    ax = fig.axes[0]
+    notes = [t.get_text() for t in ax.texts if t.get_gid() == "shared_tail_note"]
+    assert notes == ["PSO = Firefly from call 17"]
+    styles = {line.get_gid(): line.get_linestyle() for line in ax.get_lines() if line.get_gid()}
+    assert styles == {"GPS": "-", "PSO": "-", "Firefly": "--"}
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["GPS (best 3.4)", "PSO (best 3.742)", "Firefly (best 3.742), = PSO from call 17"]
+
+
+def test_identical_curves_are_one_line_and_no_partial_overlap():
+    pso = _step_curve(60, {4: 3.88, 9: 3.742})
+    fig = figures.convergence_figure({"GPS": _step_curve(60, {3: 4.0}), "PSO": pso, "Firefly": pso})
+    assert not [t for t in fig.axes[0].texts if t.get_gid() == "shared_tail_note"]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["GPS (best 4)", "PSO = Firefly (best 3.742), identical curves"]

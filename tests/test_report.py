@@ -514,6 +514,26 @@ def test_runs_that_never_moved_are_named_with_why():
     ]
 
 
+def test_a_start_point_evaluated_again_by_another_run_never_moved():
+    """Firefly asks its start population two points at a time, so its start points lie outside
+    its first batch; one it shares with PSO's first batch is its best: it never moved. A best
+    that another run found later (not a start point) is a move, and is not named."""
+    from orchestrator.study.reading import run_bests, unmoved_runs
+    evaluations = pd.DataFrame(
+        _calls("pso_w0.5-0.5_t0", "pso", [3.0, 2.0, 4.0, 5.0, 2.5], [1, 1, 1, 2, 2], [1, 2, 3, 4, 5])
+        + _calls("firefly_w0.5-0.5_t0", "firefly", [3.0, 3.0, 2.8, 3.0, 2.0, 3.0], [1, 1, 2, 2, 3, 3],
+                 [1, 1, 6, 1, 2, 1])
+        + _calls("gps_w0.5-0.5_t0", "gps", [3.0, 2.9, 2.5, 2.4, 2.6], [1, 2, 3, 4, 5], [1, 10, 11, 12, 13])
+        + _calls("cma_w0.5-0.5_t0", "cma", [3.0, 2.9, 2.4, 2.6], [1, 1, 2, 3], [20, 21, 12, 22]))
+    bests = run_bests(evaluations).set_index("run_id")
+    assert bests.loc["firefly_w0.5-0.5_t0", "best_start_point"] == "pso_w0.5-0.5_t0 call 2"
+    assert bests.loc["cma_w0.5-0.5_t0", "best_start_point"] == ""       # GPS's call 4, not a start point
+    assert unmoved_runs(bests.reset_index()) == [
+        "pso_w0.5-0.5_t0: its best is a point of its start population",
+        "firefly_w0.5-0.5_t0: its best (call 5) is pso_w0.5-0.5_t0's start point of call 2, evaluated again",
+    ]
+
+
 def test_reweighted_finds_the_point_another_run_asked(tmp_path):
     """The [0.5, 0.5] run asked a point whose RC beats the [0, 1] run's best under [0, 1]."""
     from orchestrator.reports import reweighted

@@ -273,6 +273,41 @@ def plot_convergence(histories: Mapping[str, tuple[Sequence[int], Sequence[float
     return style.save(convergence_figure(histories, title), path)
 
 
+def shared_tail_start(a: tuple[Sequence[int], Sequence[float]], b: tuple[Sequence[int], Sequence[float]]
+                      ) -> int | None:
+    """The call from which two best-so-far curves (calls, best) coincide (to IDENTICAL_TOLERANCE,
+    both finite) on every call they share up to the last one; None if they differ there.
+
+    A best-so-far curve only falls, so curves that meet stay together only while neither
+    improves: a shared tail is one run that reached the other's best and found nothing better,
+    and it hides the later curve behind the earlier. A coincidence that ends before the last
+    call (every run starts from the same start point's score) hides nothing for long."""
+    calls_a, best_a = np.asarray(a[0], dtype=float), np.asarray(a[1], dtype=float)
+    calls_b, best_b = np.asarray(b[0], dtype=float), np.asarray(b[1], dtype=float)
+    common, in_a, in_b = np.intersect1d(calls_a, calls_b, return_indices=True)
+    same = np.isfinite(best_a[in_a]) & np.isclose(best_a[in_a], best_b[in_b], rtol=style.IDENTICAL_TOLERANCE,
+                                                  atol=0.0)
+    if not common.size or not same[-1]:
+        return None
+    differ = np.flatnonzero(~same)
+    return int(common[differ[-1] + 1] if differ.size else common[0])
+
+
+def shared_tails(histories: Mapping[str, tuple[Sequence[int], Sequence[float]]]) -> dict[str, tuple[str, int]]:
+    """For each curve whose tail coincides with that of a curve before it in the mapping, the
+    earlier curve and the call from which they coincide (the longest such tail; ties: the
+    earliest curve). Curves named in the mapping's order are drawn in that order."""
+    names = list(histories)
+    tails = {}
+    for i, later in enumerate(names):
+        starts = [(start, earlier) for earlier in names[:i]
+                  if (start := shared_tail_start(histories[earlier], histories[later])) is not None]
+        if starts:
+            start, earlier = min(starts, key=lambda pair: pair[0])
+            tails[later] = (earlier, start)
+    return tails
+
+
 def convergence_figure(histories: Mapping[str, tuple[Sequence[int], Sequence[float]]],
                        title: str | None = None):
     """Best-so-far score against objective calls, one step line per optimizer.
@@ -280,7 +315,10 @@ def convergence_figure(histories: Mapping[str, tuple[Sequence[int], Sequence[flo
     ``histories`` maps an optimizer name to ``(calls, best_so_far)``. Infinite scores (no
     stable design found yet) are not drawn; a dot marks each optimizer's first finite
     score and the legend gives its final one. The score axis is logarithmic when the
-    finite scores are all positive and span more than a decade.
+    finite scores are all positive and span more than a decade. Curves that are the same
+    are one line named after them all ("PSO = Firefly"); a curve whose tail coincides with an
+    earlier one's is dashed over it, and a note at the call where they meet names both
+    ("PSO = Firefly from call 17"), so that neither hides the other.
     """
     names = list(histories)
     colours = style.optimizer_colours(names)
@@ -297,11 +335,11 @@ def convergence_figure(histories: Mapping[str, tuple[Sequence[int], Sequence[flo
     groups = style.identical_groups({n: np.concatenate([np.asarray(histories[n][0], dtype=float),
                                                         np.asarray(histories[n][1], dtype=float)])
                                      for n in names})
+    labels = {group[0]: " = ".join(group) for group in groups}
+    tails = shared_tails({name: histories[name] for name in labels})
     every = []
     handles = []
-    for group in groups:
-        name = group[0]
-        label_name = " = ".join(group)
+    for name, label_name in labels.items():
         calls, best = histories[name]
         calls = np.asarray(calls, dtype=float)
         best = np.asarray(best, dtype=float)
@@ -309,15 +347,22 @@ def convergence_figure(histories: Mapping[str, tuple[Sequence[int], Sequence[flo
         finite = np.isfinite(shown)
         every.append(best[np.isfinite(best)])
         if finite.any():
-            line, = ax.plot(calls, shown, drawstyle="steps-post", color=colours[name], lw=1.5,
-                            gid=label_name)
+            # Dashed over the curve it ends on, drawn after it: both colours show on the tail.
+            ls = (0, (4, 3)) if name in tails else "-"
+            line, = ax.plot(calls, shown, drawstyle="steps-post", color=colours[name], lw=1.5, ls=ls,
+                            zorder=2 + (name in tails), gid=label_name)
             first = np.flatnonzero(finite)[0]
             ax.plot(calls[first], shown[first], "o", ms=3.5, color=colours[name])
             last = np.flatnonzero(finite)[-1]
             label = f"{label_name} (best {shown[last]:.4g})"
-            if len(group) > 1:
+            if len(label_name.split(" = ")) > 1:
                 label += ", identical curves"
-            handles.append(Line2D([], [], color=line.get_color(), lw=1.5, label=label))
+            if name in tails:
+                earlier, start = tails[name]
+                label += f", = {labels[earlier]} from call {start}"
+                _note_shared_tail(ax, f"{labels[earlier]} = {label_name} from call {start}",
+                                  start, shown[np.searchsorted(calls, start)])
+            handles.append(Line2D([], [], color=line.get_color(), lw=1.5, ls=ls, label=label))
         else:
             handles.append(Line2D([], [], color=colours[name], lw=1.5, ls=":",
                                   label=f"{label_name} (no stable design)"))
@@ -337,6 +382,14 @@ def convergence_figure(histories: Mapping[str, tuple[Sequence[int], Sequence[flo
                 color="0.4")
     style.title(fig, title, "Convergence: best score against objective calls")
     return fig
+
+
+def _note_shared_tail(ax, text: str, call: float, score: float) -> None:
+    """Mark where a curve joins another's tail: a tick at the meeting point and the note above it."""
+    ax.plot([call], [score], marker="|", ms=12, mew=1.5, color="0.2", zorder=4)
+    ax.annotate(text, xy=(call, score), xytext=(3, 8), textcoords="offset points", ha="left",
+                va="bottom", fontsize="x-small", color="0.2", gid="shared_tail_note",
+                bbox=dict(facecolor="white", edgecolor="none", alpha=0.8, pad=1))
 
 
 def plot_final_scores(table: pd.DataFrame, path: str | Path, title: str | None = None) -> Path:

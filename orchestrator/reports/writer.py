@@ -204,8 +204,9 @@ def _unmoved_warning(study: StudyResults) -> list[str]:
     unmoved = unmoved_runs(study.bests)
     if not unmoved:
         return []
-    return ["> **Runs that never moved.** Their best is a point of their start population or first "
-            "call, or under a quarter of their calls are distinct points:", ">",
+    return ["> **Runs that never moved.** Their best is a start point (a point of their start "
+            "population or first call, or of any run's, evaluated again), or under a quarter of their "
+            "calls are distinct points:", ">",
             *[f"> - {line}" for line in unmoved], ""]
 
 

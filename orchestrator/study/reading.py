@@ -28,7 +28,7 @@ _REQUIRED = ["run_id", "optimizer", "w_gf", "w_rc", "trial", "call", "score"]
 _BEST_COLUMNS = ["run_id", "optimizer", "w_gf", "w_rc", "trial", "seed", "best_score", "best_call",
                  *design.NAMES, "ground_following", "ride_comfort", "penalty", *RIDE_FACT_COLUMNS,
                  "plausible", "implausible_reasons", "active_limits", "calls", "last_call", "distinct_points",
-                 "best_in_first_batch", "complete"]
+                 "best_in_first_batch", "best_start_point", "complete"]
 
 
 class NotAStudyError(FileNotFoundError):
@@ -99,7 +99,40 @@ def cell_runs(bests: pd.DataFrame, optimizer: str, weighting) -> pd.DataFrame:
     return bests[(bests["optimizer"] == optimizer) & (bests["w_gf"] == w_gf) & (bests["w_rc"] == w_rc)]
 
 
-def _run_best(run_id: str, group: pd.DataFrame, finished: set[str], budget: int | None) -> dict:
+def _first_batch(group: pd.DataFrame) -> pd.DataFrame:
+    """A run's first batch (its start population, or its first call), from its rows in call
+    order; without a batch column (an old study) its first call."""
+    if "batch" not in group:
+        return group.iloc[:1]
+    return group[group["batch"] == group["batch"].iloc[0]]
+
+
+def _design_key(row) -> tuple[float, ...]:
+    """A design bit for bit: two rows are the same point exactly when their keys are equal."""
+    return tuple(float(row[name]) for name in design.NAMES)
+
+
+def start_points(evaluations: pd.DataFrame) -> dict[tuple[float, ...], list[tuple[str, tuple, int]]]:
+    """Every point of every run's first batch (design key, as _design_key) -> the runs that
+    asked it there, in the file's order: (run_id, (w_gf, w_rc), call)."""
+    points: dict[tuple[float, ...], list[tuple[str, tuple, int]]] = {}
+    for run_id, group in evaluations.groupby("run_id", sort=False):
+        for _, row in _first_batch(group.sort_values("call", kind="stable")).iterrows():
+            points.setdefault(_design_key(row), []).append(
+                (str(run_id), (float(row["w_gf"]), float(row["w_rc"])), int(row["call"])))
+    return points
+
+
+def _start_point_of(key, run_id: str, weights: tuple, starts) -> str:
+    """'RUN call N': the start point a run's best is, named by the run nearest to it (itself,
+    else the first of its weighting, else the first in the file); '' if it is none."""
+    owners = starts.get(key, [])
+    nearest = sorted(owners, key=lambda o: (o[0] != run_id, o[1] != weights))
+    return f"{nearest[0][0]} call {nearest[0][2]}" if nearest else ""
+
+
+def _run_best(run_id: str, group: pd.DataFrame, finished: set[str], budget: int | None,
+              starts: dict) -> dict:
     group = group.sort_values("call", kind="stable")
     scores = group["score"].to_numpy(dtype=float)
     best = group.iloc[int(np.argmin(scores))]        # first minimum; all inf: the first call
@@ -121,6 +154,8 @@ def _run_best(run_id: str, group: pd.DataFrame, finished: set[str], budget: int 
         "calls": int(len(group)), "last_call": last_call,
         "distinct_points": int(len(group.drop_duplicates(list(design.NAMES)))),
         "best_in_first_batch": "batch" in group and best["batch"] == first["batch"],
+        "best_start_point": _start_point_of(_design_key(best), run_id,
+                                            (float(first["w_gf"]), float(first["w_rc"])), starts),
         "complete": run_id in finished or (budget is not None and last_call >= budget),
     }
 
@@ -129,16 +164,30 @@ UNMOVED_SHARE = 0.25      # a run whose distinct points are fewer than this shar
 
 
 def unmoved_reasons(run) -> list[str]:
-    """Why a run (a row of run_bests) never moved, if it did not: its best is a point of its
-    start population or first call, or its distinct points are under a quarter of its calls."""
+    """Why a run (a row of run_bests) never moved, if it did not: its best is a start point
+    (a point of its own first batch, its start population or first call, or of any run's
+    first batch, evaluated again), or its distinct points are under a quarter of its calls.
+
+    A start point evaluated again is caught whichever run asked it first: Firefly asks its
+    start population two points at a time, so its start points lie outside its first batch,
+    and runs that share a random seed share their start points."""
     reasons = []
-    if run["best_in_first_batch"] and run["calls"] > 1:
-        reasons.append("its best is its first call" if run["best_call"] == 1 else
-                       "its best is a point of its start population")
+    if (run["best_in_first_batch"] or run["best_start_point"]) and run["calls"] > 1:
+        reasons.append(_start_point_reason(run))
     if run["distinct_points"] < UNMOVED_SHARE * run["calls"]:
         why = " (in a short budget its swarm's sweeps repeat the same points)" if run["optimizer"] == "pso" else ""
         reasons.append(f"only {run['distinct_points']} distinct points in {run['calls']} calls{why}")
     return reasons
+
+
+def _start_point_reason(run) -> str:
+    if run["best_call"] == 1:
+        return "its best is its first call"
+    if run["best_in_first_batch"]:
+        return "its best is a point of its start population"
+    owner, call = run["best_start_point"].split(" call ")
+    whose = "its own" if owner == run["run_id"] else f"{owner}'s"
+    return f"its best (call {run['best_call']}) is {whose} start point of call {call}, evaluated again"
 
 
 def unmoved_runs(bests: pd.DataFrame) -> list[str]:
@@ -159,7 +208,8 @@ def run_bests(evaluations: pd.DataFrame, runs: pd.DataFrame | None = None,
     if evaluations.empty:
         return pd.DataFrame(columns=_BEST_COLUMNS)
     finished = set(runs["run_id"].astype(str)) if runs is not None and "run_id" in runs else set()
-    rows = [_run_best(run_id, group, finished, budget)
+    starts = start_points(evaluations)
+    rows = [_run_best(run_id, group, finished, budget, starts)
             for run_id, group in evaluations.groupby("run_id", sort=False)]
     table = pd.DataFrame(rows, columns=_BEST_COLUMNS)
     order = {name: i for i, name in enumerate(ordered_optimizers(table["optimizer"]))}
