@@ -526,11 +526,11 @@ def test_a_start_point_evaluated_again_by_another_run_never_moved():
         + _calls("gps_w0.5-0.5_t0", "gps", [3.0, 2.9, 2.5, 2.4, 2.6], [1, 2, 3, 4, 5], [1, 10, 11, 12, 13])
         + _calls("cma_w0.5-0.5_t0", "cma", [3.0, 2.9, 2.4, 2.6], [1, 1, 2, 3], [20, 21, 12, 22]))
     bests = run_bests(evaluations).set_index("run_id")
-    assert bests.loc["firefly_w0.5-0.5_t0", "best_start_point"] == "pso_w0.5-0.5_t0 call 2"
+    assert bests.loc["firefly_w0.5-0.5_t0", "best_start_point"] == "a start point of pso_w0.5-0.5_t0 (call 2)"
     assert bests.loc["cma_w0.5-0.5_t0", "best_start_point"] == ""       # GPS's call 4, not a start point
     assert unmoved_runs(bests.reset_index()) == [
         "pso_w0.5-0.5_t0: its best is a point of its start population",
-        "firefly_w0.5-0.5_t0: its best (call 5) is pso_w0.5-0.5_t0's start point of call 2, evaluated again",
+        "firefly_w0.5-0.5_t0: its best (call 5) is a start point of pso_w0.5-0.5_t0 (call 2), evaluated again",
     ]
 
 

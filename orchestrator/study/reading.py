@@ -123,12 +123,16 @@ def start_points(evaluations: pd.DataFrame) -> dict[tuple[float, ...], list[tupl
     return points
 
 
-def _start_point_of(key, run_id: str, weights: tuple, starts) -> str:
-    """'RUN call N': the start point a run's best is, named by the run nearest to it (itself,
-    else the first of its weighting, else the first in the file); '' if it is none."""
+def _start_point_of(key, weights: tuple, starts) -> str:
+    """Whose start point a run's best (its design key) is, in words: 'a start point of RUN
+    (call N) and ...', naming the runs of its weighting that have it (or, if none, the first
+    in the file); '' if it is no start point. (A best in its own run's first batch is told
+    apart before this is read: see unmoved_reasons.)"""
     owners = starts.get(key, [])
-    nearest = sorted(owners, key=lambda o: (o[0] != run_id, o[1] != weights))
-    return f"{nearest[0][0]} call {nearest[0][2]}" if nearest else ""
+    named = [o for o in owners if o[1] == weights] or owners[:1]
+    if not named:
+        return ""
+    return "a start point of " + " and ".join(f"{owner} (call {call})" for owner, _, call in named)
 
 
 def _run_best(run_id: str, group: pd.DataFrame, finished: set[str], budget: int | None,
@@ -154,8 +158,8 @@ def _run_best(run_id: str, group: pd.DataFrame, finished: set[str], budget: int 
         "calls": int(len(group)), "last_call": last_call,
         "distinct_points": int(len(group.drop_duplicates(list(design.NAMES)))),
         "best_in_first_batch": "batch" in group and best["batch"] == first["batch"],
-        "best_start_point": _start_point_of(_design_key(best), run_id,
-                                            (float(first["w_gf"]), float(first["w_rc"])), starts),
+        "best_start_point": _start_point_of(_design_key(best), (float(first["w_gf"]), float(first["w_rc"])),
+                                            starts),
         "complete": run_id in finished or (budget is not None and last_call >= budget),
     }
 
@@ -185,9 +189,7 @@ def _start_point_reason(run) -> str:
         return "its best is its first call"
     if run["best_in_first_batch"]:
         return "its best is a point of its start population"
-    owner, call = run["best_start_point"].split(" call ")
-    whose = "its own" if owner == run["run_id"] else f"{owner}'s"
-    return f"its best (call {run['best_call']}) is {whose} start point of call {call}, evaluated again"
+    return f"its best (call {run['best_call']}) is {run['best_start_point']}, evaluated again"
 
 
 def unmoved_runs(bests: pd.DataFrame) -> list[str]:
