@@ -584,5 +584,7 @@ def test_the_figures_of_a_best_whose_traced_ride_failed_say_so(tmp_path, monkeyp
     failed = [title for path, title in titles.items() if "w1-0" in str(path)]
     calm = [title for path, title in titles.items() if "w0.5-0.5" in str(path)]
     assert len(failed) == 4 and len(calm) == 4             # three ride figures and the sheet each
-    assert all(t.startswith("FAILED at t = 0.25 s on seed 1: the ride stopped before its end") for t in failed)
+    assert all(t.startswith("FAILED at t = 0.25 s on seed 1: its trace ends early") for t in failed)
     assert not any("FAILED" in t for t in calm)
+    assert notes == ["best_w1-0_seed1.csv: the ride on seed 1 failed at t = 0.25 s: its trace ends early "
+                     "(no reason recorded); its figures say FAILED and show no statistic of it"]

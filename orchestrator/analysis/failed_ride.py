@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 TITLE_REASON_LENGTH = 48      # characters of the reason a figure's title keeps
-UNRECORDED = "the ride stopped before its end (the reason was not recorded)"
+UNRECORDED = "its trace ends early (no reason recorded)"
 
 # The FMU's discard message repeats the time (given apart) and ends with step counts: neither
 # helps a reader of a title or a note.

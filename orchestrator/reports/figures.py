@@ -101,6 +101,8 @@ def trace_figures(study: StudyResults, best: pd.DataFrame, out: Path,
         params = {**constants, **design.to_fmu_parameters(x)}
         traces = {path: _read_trace(path, row, params, constants, notes) for path in files}
         failures = {path: _trace_failure(study, path, trace) for path, trace in traces.items() if trace is not None}
+        notes += [f"{path.name}: {' '.join(failure.note().split())}; its figures say FAILED and show no "
+                  "statistic of it" for path, failure in failures.items() if failure is not None]
         for path, trace in traces.items():
             if trace is not None:
                 figures.append(_best_design_figures(path, trace, row, tag, params, out, drawer, failures[path]))
