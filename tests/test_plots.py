@@ -393,19 +393,103 @@ def test_simulate_titles_its_figures_with_the_design_and_the_seed(trace, tmp_pat
     titles = []
     real = run_figures.plot_run
 
-    def plot_run(trace, params, directory, stem, title=None):
+    def plot_run(trace, params, directory, stem, title=None, failure=None):
         titles.append(title)
-        return real(trace, params, directory, stem, title)
+        return real(trace, params, directory, stem, title, failure=failure)
 
     monkeypatch.setattr(run_figures, "plot_run", plot_run)
     monkeypatch.setattr(simulation, "ride_table", lambda report: pd.DataFrame())
     monkeypatch.setattr(simulation, "summary_rows", lambda report: [])
     x = design.DEFAULT
     report = SimpleNamespace(problem=SimpleNamespace(settings=SimpleNamespace(model=ModelConstants())),
-                             point=SimpleNamespace(x=x), traces={3: trace}, telemetry=None)
+                             point=SimpleNamespace(x=x), traces={3: trace}, telemetry=None, trace_failures={})
     simulation._write_files(report, tmp_path)
     [title] = titles
     assert "seed 3" in title and f"k1={x[0]:.3g}" in title and f"v_cross_C={x[-1]:.3g}" in title
     assert (tmp_path / "figures" / "seed_0003_travel.png").is_file()
     fig = run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"], f"{title}: travel")
     assert "seed 3" in fig._suptitle.get_text()
+
+
+# ----------------------------------------------------------------- a failed ride
+
+FAILURE_REASON = ("integration stopped at t = 0.016 s of 10 s: max_steps integrator steps taken before "
+                  "the communication point (999 steps accepted, 1 rejected)")
+
+
+def run_figure_objects(trace, failure=None) -> dict:
+    """The three run figures (Figs. 2-4) of a trace, unsaved, by kind."""
+    return {"positions": run_figures.positions_figure(trace, "seed 1: positions", failure),
+            "travel": run_figures.travel_figure(trace, PARAMS["k1"], PARAMS["k2"], "seed 1: travel", failure),
+            "damping": run_figures.damping_figure(trace, PARAMS, "seed 1: damping", failure)}
+
+
+def test_the_figures_of_a_failed_ride_say_failed_with_its_time_and_reason(trace):
+    from orchestrator.analysis.failed_ride import RideFailure
+    failure = RideFailure(0.016, FAILURE_REASON, seed=1)
+    for kind, fig in run_figure_objects(trace.iloc[:17], failure).items():
+        title = fig.get_suptitle()
+        assert title.startswith("FAILED at t = 0.016 s on seed 1: max_steps integrator"), kind
+        assert title.endswith(f"seed 1: {kind}"), kind
+        notes = [t.get_text() for t in fig.axes[0].texts if t.get_gid() == "failure_note"]
+        assert notes == [failure.note()], kind
+
+
+def test_the_figures_of_a_calm_ride_say_nothing_of_failure(trace):
+    for kind, fig in run_figure_objects(trace).items():
+        assert fig.get_suptitle() == f"seed 1: {kind}"
+        assert not [t for ax in fig.axes for t in ax.texts if t.get_gid() == "failure_note"], kind
+
+
+def test_plot_run_hands_the_failure_to_each_figure(trace, tmp_path, monkeypatch):
+    from orchestrator.analysis.failed_ride import RideFailure
+    from orchestrator.reports import style
+    titles = []
+    monkeypatch.setattr(style, "save", lambda fig, path: titles.append(fig.get_suptitle()) or path)
+    failure = RideFailure(0.016, FAILURE_REASON, seed=1)
+    run_figures.plot_run(trace.iloc[:17], PARAMS, tmp_path, "seed01", "seed 1", failure=failure)
+    assert len(titles) == 3 and all(t.startswith("FAILED at t = 0.016 s") for t in titles)
+
+
+# ----------------------------------------------------------------- curves that hide each other
+
+def _step_curve(calls: int, drops: dict[int, float], start: float = 4.1):
+    """A best-so-far curve over calls 1..calls that falls to drops[call] at each call given."""
+    best = np.full(calls, start)
+    for call, value in sorted(drops.items()):
+        best[call - 1:] = value
+    return np.arange(1, calls + 1), best
+
+
+def _pso_firefly_histories():
+    """The quick study's [0.5, 0.5]: Firefly reaches PSO's best (PSO's call 9) at its call 17."""
+    return {"GPS": _step_curve(60, {3: 4.0, 20: 3.4}), "PSO": _step_curve(60, {4: 3.88, 9: 3.742}),
+            "Firefly": _step_curve(60, {7: 3.88, 17: 3.742})}
+
+
+def test_a_shared_tail_starts_where_the_curves_meet_for_good():
+    pso, firefly = _pso_firefly_histories()["PSO"], _pso_firefly_histories()["Firefly"]
+    assert figures.shared_tail_start(pso, firefly) == 17
+    assert figures.shared_tail_start(firefly, pso) == 17
+    # Meeting at the start point's score and parting later hides nothing: no shared tail.
+    assert figures.shared_tail_start(_step_curve(60, {5: 3.0}), _step_curve(60, {8: 3.5})) is None
+    assert figures.shared_tail_start(_step_curve(10, {}, np.inf), _step_curve(10, {}, np.inf)) is None
+
+
+def test_the_convergence_figure_names_a_partial_overlap_and_dashes_the_hidden_curve():
+    fig = figures.convergence_figure(_pso_firefly_histories())
+    ax = fig.axes[0]
+    notes = [t.get_text() for t in ax.texts if t.get_gid() == "shared_tail_note"]
+    assert notes == ["PSO = Firefly from call 17"]
+    styles = {line.get_gid(): line.get_linestyle() for line in ax.get_lines() if line.get_gid()}
+    assert styles == {"GPS": "-", "PSO": "-", "Firefly": "--"}
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["GPS (best 3.4)", "PSO (best 3.742)", "Firefly (best 3.742), = PSO from call 17"]
+
+
+def test_identical_curves_are_one_line_and_no_partial_overlap():
+    pso = _step_curve(60, {4: 3.88, 9: 3.742})
+    fig = figures.convergence_figure({"GPS": _step_curve(60, {3: 4.0}), "PSO": pso, "Firefly": pso})
+    assert not [t for t in fig.axes[0].texts if t.get_gid() == "shared_tail_note"]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["GPS (best 4)", "PSO = Firefly (best 3.742), identical curves"]

@@ -3,6 +3,7 @@ figures, studies in progress, and the error for a directory that is not a study.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -73,7 +74,7 @@ def write_study(directory, scores, finished=None, name="synthetic", budget=None,
         budget_line = f"budget = {budget}\n" if budget else ""
         (directory / "config.toml").write_text(
             f'[study]\nname = "{name}"\n{budget_line}\n[model]\nm1 = 50.0\ndamping_steepness = 100.0\n\n'
-            "[evaluation]\nseeds = [1, 2, 3, 4, 5]\n")
+            "[evaluation]\nseeds = [1, 2, 3, 4, 5]\nduration = 1.0\n")     # the rides of synthetic_trace
     return directory
 
 
@@ -513,6 +514,26 @@ def test_runs_that_never_moved_are_named_with_why():
     ]
 
 
+def test_a_start_point_evaluated_again_by_another_run_never_moved():
+    """Firefly asks its start population two points at a time, so its start points lie outside
+    its first batch; one it shares with PSO's first batch is its best: it never moved. A best
+    that another run found later (not a start point) is a move, and is not named."""
+    from orchestrator.study.reading import run_bests, unmoved_runs
+    evaluations = pd.DataFrame(
+        _calls("pso_w0.5-0.5_t0", "pso", [3.0, 2.0, 4.0, 5.0, 2.5], [1, 1, 1, 2, 2], [1, 2, 3, 4, 5])
+        + _calls("firefly_w0.5-0.5_t0", "firefly", [3.0, 3.0, 2.8, 3.0, 2.0, 3.0], [1, 1, 2, 2, 3, 3],
+                 [1, 1, 6, 1, 2, 1])
+        + _calls("gps_w0.5-0.5_t0", "gps", [3.0, 2.9, 2.5, 2.4, 2.6], [1, 2, 3, 4, 5], [1, 10, 11, 12, 13])
+        + _calls("cma_w0.5-0.5_t0", "cma", [3.0, 2.9, 2.4, 2.6], [1, 1, 2, 3], [20, 21, 12, 22]))
+    bests = run_bests(evaluations).set_index("run_id")
+    assert bests.loc["firefly_w0.5-0.5_t0", "best_start_point"] == "a start point of pso_w0.5-0.5_t0 (call 2)"
+    assert bests.loc["cma_w0.5-0.5_t0", "best_start_point"] == ""       # GPS's call 4, not a start point
+    assert unmoved_runs(bests.reset_index()) == [
+        "pso_w0.5-0.5_t0: its best is a point of its start population",
+        "firefly_w0.5-0.5_t0: its best (call 5) is a start point of pso_w0.5-0.5_t0 (call 2), evaluated again",
+    ]
+
+
 def test_reweighted_finds_the_point_another_run_asked(tmp_path):
     """The [0.5, 0.5] run asked a point whose RC beats the [0, 1] run's best under [0, 1]."""
     from orchestrator.reports import reweighted
@@ -541,3 +562,29 @@ def test_reweighted_finds_the_point_another_run_asked(tmp_path):
     assert reweighted.summary_lines(table.reset_index()) == [
         "- [0.0, 1.0]: the point gps_w0.5-0.5_t0 asked at call 2 scores 5 under it, better than its own "
         "runs' best 5.5 (gps_w0-1_t0)"]
+
+
+def test_the_figures_of_a_best_whose_traced_ride_failed_say_so(tmp_path, monkeypatch):
+    """The study's own trace figures: a best's trace that ends before the study's ride length
+    is of a ride that failed, and its figures and telemetry sheet say so; a whole one's do not."""
+    from orchestrator.reports import figures, style
+    directory = write_study(tmp_path / "study", {("gps", W10, 0): [0.9, 0.2], ("gps", W55, 0): [4.0, 3.3]})
+    study = reports.load_study(directory)
+    best = reports.table2(study.bests)
+    (directory / "traces").mkdir()
+    for _, row in best.iterrows():
+        trace = synthetic_trace([row[c] for c in reports.TABLE2_PARAMETER_COLUMNS])
+        if row["w_gf"] == 1.0:
+            trace = trace.iloc[:251]                     # the ride stopped at 0.25 s of 1 s
+        trace.to_csv(directory / "traces" / f"best_w{row['w_gf']:g}-{row['w_rc']:g}_seed1.csv", index=False)
+    titles = {}
+    monkeypatch.setattr(style, "save", lambda fig, path: titles.setdefault(Path(path), fig.get_suptitle()))
+    notes = []
+    figures.trace_figures(study, best, tmp_path / "reports", notes)
+    failed = [title for path, title in titles.items() if "w1-0" in str(path)]
+    calm = [title for path, title in titles.items() if "w0.5-0.5" in str(path)]
+    assert len(failed) == 4 and len(calm) == 4             # three ride figures and the sheet each
+    assert all(t.startswith("FAILED at t = 0.25 s on seed 1: its trace ends early") for t in failed)
+    assert not any("FAILED" in t for t in calm)
+    assert notes == ["best_w1-0_seed1.csv: the ride on seed 1 failed at t = 0.25 s: its trace ends early "
+                     "(no reason recorded); its figures say FAILED and show no statistic of it"]
