@@ -129,3 +129,12 @@ def test_a_resumed_study_scores_only_the_holdout_rows_it_lacks(study, tmp_path, 
     assert cli.main(["run", "--resume", str(study), "--no-progress", "--no-report"]) == 0
     assert len(scored) == 1
     assert holdout.path_of(study).read_bytes() == whole
+
+
+def test_a_hand_edited_holdout_on_the_studys_own_seeds_is_refused_before_anything_is_scored(tmp_path):
+    problem = config.problem_of(config.load(None, {"evaluation.seeds": [1, 2, 3]}))
+    edited = holdout.TuningProblem(settings=problem.settings, holdout_seeds=(3, 4, 5))
+    scored = []
+    with pytest.raises(ValueError, match=r"holdout_seeds 3 are seeds the study rides: edit holdout_seeds"):
+        holdout.score_bests(tmp_path, {(0.5, 0.5): holdout.np.ones(8)}, edited, scored.append)
+    assert scored == [] and not holdout.path_of(tmp_path).exists()

@@ -77,7 +77,7 @@ def test_small_study_writes_consistent_files(small_study):
     assert np.allclose(finite["score"], 0.5 * finite["ground_following"] + 0.5 * finite["ride_comfort"]
                        + finite["penalty"], rtol=1e-12)
     assert (directory / "config.toml").is_file()
-    assert len(list((directory / "terrain").rglob("seed_*.csv"))) == 2
+    assert len(list((directory / "terrain").rglob("seed_*.csv"))) == 2 + 2   # its seeds' and its holdout's
     assert list((directory / "traces").glob("best_w0.5-0.5_seed1.csv"))
 
 

@@ -138,10 +138,11 @@ def evaluate_points(pool, points, on_rides=None, rides_per_point: int = 0, seeds
     """Score points on the pool (on other terrain seeds than the pool's settings if given); a
     point that hung, or killed its worker on every attempt, becomes a recorded failure.
     on_rides: counts their rides_per_point rides each as they finish (submit_counting_rides)."""
+    other_seeds = {} if seeds is None else {"seeds": tuple(seeds)}    # the pool's own seeds need no argument
     if on_rides is None:
-        futures = [pool.submit(evaluate_in_worker, design.as_vector(x), seeds=seeds) for x in points]
+        futures = [pool.submit(evaluate_in_worker, design.as_vector(x), **other_seeds) for x in points]
     else:
         futures = [submit_counting_rides(pool, on_rides, rides_per_point, evaluate_in_worker, design.as_vector(x),
-                                         seeds=seeds)
+                                         **other_seeds)
                    for x in points]
     return [result_or(future, lambda lost, x=x: failed_point(x, str(lost))) for x, future in zip(points, futures)]

@@ -476,11 +476,6 @@ def _terrain_of_mix(c: dict, given_terrain: dict) -> dict:
 def _check_consistency(c: dict):
     if c["constraints"]["zeta_min"] >= c["constraints"]["zeta_max"]:
         raise ConfigError("constraints.zeta_min must be below constraints.zeta_max")
-    ridden = set(c["study"]["holdout_seeds"]) & set(c["evaluation"]["seeds"])
-    if ridden:
-        raise ConfigError(f"study.holdout_seeds {format_seed_list(sorted(ridden))} are seeds the study rides "
-                          f"(evaluation.seeds): holdout seeds must be seeds no run sees; leave the key out for "
-                          f"{format_seed_list(default_holdout(c['evaluation']['seeds']))}, or [] for none")
     try:
         _ = settings_of(c).terrain.decimation     # builds (and so checks) the evaluation settings
     except ValueError as error:
@@ -533,9 +528,20 @@ def _check_rules_of_new_studies(c: dict) -> None:
     """Rules made after studies were saved with values they refuse: a new config keeps them,
     a saved study (load_saved) opens as it ran."""
     _check_weightings_sum_to_one(c["study"]["weightings"])
+    _check_holdout_is_held_out(c)
     for section in ("constraints", "plausibility"):
         for name, (lo, hi) in c[section]["bounds"].items():
             _check_sign(f"{section}.bounds.{name}", name, lo, hi)
+
+
+def _check_holdout_is_held_out(c: dict) -> None:
+    """No holdout seed is a seed the study rides. (A saved study's seeds cannot change: its
+    resume refuses an edited config, naming the change.)"""
+    ridden = set(c["study"]["holdout_seeds"]) & set(c["evaluation"]["seeds"])
+    if ridden:
+        raise ConfigError(f"study.holdout_seeds {format_seed_list(sorted(ridden))} are seeds the study rides "
+                          f"(evaluation.seeds): holdout seeds must be seeds no run sees; leave the key out for "
+                          f"{format_seed_list(default_holdout(c['evaluation']['seeds']))}, or [] for none")
 
 
 def _check_sign(where: str, name: str, lo: float, hi: float) -> None:

@@ -43,6 +43,10 @@ def score_bests(study_dir: str | Path, bests: dict[tuple, np.ndarray], problem: 
     seeds = problem.holdout_seeds
     if not seeds or not bests:
         return []
+    ridden = sorted(set(seeds) & set(problem.settings.seeds))
+    if ridden:      # only a hand-edited config.toml gets here: a new config refuses it
+        raise ValueError(f"[study] holdout_seeds {format_seed_list(ridden)} are seeds the study rides: edit "
+                         f"holdout_seeds in the study's config.toml and resume (the rows are kept)")
     seeds_text = format_seed_list(seeds)
     saved = read(study_dir)
     kept = {w: next((r for r in saved if _matches(r, w, x, seeds_text)), None) for w, x in bests.items()}
