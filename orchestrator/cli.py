@@ -264,13 +264,15 @@ def _executor(study, scheduler: str, workers, fmu: str | None):
     return tasks.make_pool(study.settings, study.terrain_dir, fmu, workers)
 
 
-def _report(directory: Path, quiet: bool = False, workers: int | None = None) -> int:
+def _report(directory: Path, quiet: bool = False, workers: int | None = None, banner: bool = True) -> int:
+    """Write the reports, their figures counted as they are drawn (study/progress.py); quiet
+    silences the count, banner the lines before and after it."""
     from . import reports
     started = time.perf_counter()
-    if not quiet:
+    if banner and not quiet:
         print(f"writing the reports of {directory} ...", file=sys.stderr, flush=True)
-    paths = reports.write_reports(directory, workers=workers)
-    if not quiet:
+    paths = reports.write_reports(directory, workers=workers, progress=False if quiet else None)
+    if banner and not quiet:
         print(f"reports written in {time.perf_counter() - started:.1f} s", file=sys.stderr)
     table = Path(directory) / "reports" / "table1.md"
     if table.exists():
@@ -280,8 +282,8 @@ def _report(directory: Path, quiet: bool = False, workers: int | None = None) ->
 
 
 def command_report(args) -> int:
-    # The command is the writing: no line about it.
-    return _report(Path(args.study), quiet=True, workers=args.workers)
+    # The command is the writing: no line about it, only the count of its figures.
+    return _report(Path(args.study), quiet=args.no_progress, workers=args.workers, banner=False)
 
 
 def report_workers(text: str) -> int:
@@ -424,6 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--workers", type=report_workers,
                      help="processes drawing the figures side by side (default: one per core; 1 draws "
                           "them one after another in this process); the files are the same")
+    rep.add_argument("--no-progress", action="store_true", help="no count of the figures drawn on stderr")
     rep.set_defaults(handler=command_report)
 
     cmp_ = commands.add_parser("compare", help="tunings from saved results side by side")

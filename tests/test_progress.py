@@ -91,20 +91,83 @@ def test_durations_read_as_people_say_them(seconds, text):
     assert duration_text(seconds) == text
 
 
+def timed_lines(command) -> tuple[int, list[tuple[float, str]]]:
+    """A command's exit status and its output lines (stdout and stderr), each with the time it came."""
+    import time
+    started = time.monotonic()
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = [(time.monotonic() - started, line.rstrip("\n")) for line in child.stdout]
+    return child.wait(timeout=600), lines
+
+
 @pytest.mark.slow
-def test_a_quick_study_logged_to_a_file_reports_its_progress(tmp_path):
-    log = tmp_path / "log"
-    with open(log, "w") as out:
-        done = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--quick", "--out", str(tmp_path)],
-                              stdout=out, stderr=subprocess.STDOUT, timeout=600)
-    assert done.returncode == 0
-    text = log.read_text()
-    assert "\r" not in text and "\x1b" not in text
-    lines = text.splitlines()
+def test_a_quick_study_logged_to_a_file_reports_its_progress_to_100_percent(tmp_path):
+    status, timed = timed_lines([sys.executable, "-m", "orchestrator", "run", "--quick", "--out", str(tmp_path)])
+    assert status == 0
+    lines = [line for _, line in timed]
+    assert not any("\r" in line or "\x1b" in line for line in lines)
     assert lines[0].startswith(f"study {tmp_path}/quick:")
-    assert sum(line.startswith("progress: ") for line in lines[1:-1]) >= 3
+    finished = next(i for i, line in enumerate(lines) if line.startswith("finished in"))
+    calls_done = next(i for i, line in enumerate(lines) if line.startswith("progress: 1260/1260 calls (100 %)"))
+    finishing = [line for line in lines[calls_done + 1:finished] if line.startswith("progress: finishing: ")]
+    assert len(finishing) >= 3 and all(line.startswith("progress: finishing: ") for line in lines[calls_done + 1:finished])
+    assert "(100 %)" in lines[finished - 1] and lines[finished - 1].endswith("elapsed, done")
+    gaps = [later - earlier for (earlier, _), (later, _) in zip(timed, timed[1:finished + 1])]
+    assert max(gaps) < 30.0, "a silent stretch longer than the promised 30 s"
     assert any(line.startswith("writing the reports") for line in lines)
+    report_lines = [line for line in lines if line.startswith("progress: report: ")]
+    assert report_lines and "(100 %)" in report_lines[-1]
     assert any(line.startswith("reports written in") for line in lines)
+
+
+def test_the_last_line_is_100_percent_once_the_work_is_done_and_only_then():
+    stream, clock = io.StringIO(), Clock()
+    with Progress(40, "ride", "simulate", stream=stream, clock=clock) as progress:
+        for _ in range(40):
+            clock.now += 0.5
+            progress.count(1)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 10 and lines[-1] == "progress: 40/40 rides (100 %), 20 s elapsed, done"
+    stopped = io.StringIO()
+    with Progress(40, "ride", "simulate", stream=stopped, clock=clock) as progress:
+        progress.count(39)                  # e.g. Ctrl-C: no 100 % line
+    assert "100 %" not in stopped.getvalue()
+
+
+def test_a_phase_names_itself_and_its_total_grows_with_the_work_it_finds():
+    stream, clock = io.StringIO(), Clock()
+    with Progress(10, "point", "finishing", stream=stream, clock=clock, phase=True) as progress:
+        progress.expect(10)                 # within the estimate: no growth
+        assert progress.total == 10
+        progress.count(10)
+        progress.expect(5)                  # a bisection round beyond it
+        assert progress.total == 15
+        progress.count(5)
+        progress.grow(2)                    # submitted while others are under way
+        progress.count(1)
+        progress.complete()
+    lines = stream.getvalue().splitlines()
+    assert all(line.startswith("progress: finishing: ") for line in lines)
+    assert lines[-1].startswith("progress: finishing: 17/17 points (100 %)")
+
+
+def test_report_counts_its_figures_and_no_progress_silences_it(tmp_path, monkeypatch, capsys):
+    from orchestrator import cli
+    from orchestrator.reports import writer
+
+    def fake_write_all(study, out, rank_method, drawer):
+        with drawer:
+            for _ in range(4):
+                drawer.submit(lambda: None)
+            drawer.wait()
+        return []
+    monkeypatch.setattr(writer, "load_study", lambda directory: SimpleNamespace(directory=tmp_path))
+    monkeypatch.setattr(writer, "_write_all", fake_write_all)
+    assert cli.main(["report", str(tmp_path), "--workers", "1"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith("progress: report: 4/4 figures (100 %)")
+    assert cli.main(["report", str(tmp_path), "--workers", "1", "--no-progress"]) == 0
+    assert capsys.readouterr().err == ""
 
 
 # ---- any unit: the rides of compare and simulate --------------------------------------------
@@ -229,7 +292,11 @@ def test_simulate_over_many_seeds_reports_its_rides_and_prints_the_same_numbers(
         ["simulate", "--design", "k1=4.4,b_RL=0.24", "--seeds", "1-30", "--duration", "3"], tmp_path / "sim",
         ["scores.csv", "summary.csv", "telemetry.csv", "telemetry_summary.csv"])
     assert len(lines) >= 5 and quiet_lines == []
-    assert lines[0].startswith("progress: 3/31 rides (10 %), ") and lines[-1].endswith(" left")
+    tables = [line for line in lines if line.startswith("progress: terrain: ")]    # its start-up, counted
+    assert lines[:len(tables)] == tables and tables[0].startswith("progress: terrain: 3/30 tables (10 %), ")
+    assert tables[-1].startswith("progress: terrain: 30/30 tables (100 %), ")
+    rides = lines[len(tables):]
+    assert rides[0].startswith("progress: 3/31 rides (10 %), ") and rides[-1].startswith("progress: 31/31 rides (100 %)")
     table_row = re.compile(r"^(\s+\d+ .*(?:True|False)\s+\d+)\s+\S+$", re.MULTILINE)   # its last column: wall_time
     assert table_row.sub(r"\1", stdout) == table_row.sub(r"\1", quiet_stdout)
     assert len(table_row.findall(stdout)) == 30

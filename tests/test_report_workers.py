@@ -121,7 +121,10 @@ def small_study(directory, broken_value=None):
 def test_a_bad_input_to_a_figure_is_one_error_line(tmp_path, capsys, workers):
     directory = small_study(tmp_path / "bad", broken_value="not a number")
     assert cli.main(["report", str(directory), "--workers", workers]) == 2
-    assert capsys.readouterr().err.splitlines() == ["error: could not convert string to float: 'not a number'"]
+    said = capsys.readouterr().err.splitlines()     # after the count of the figures drawn before it, if any
+    assert [line for line in said if not line.startswith("progress: report: ")] == [
+        "error: could not convert string to float: 'not a number'"]
+    assert not any("100 %" in line for line in said)
 
 
 @pytest.mark.parametrize("workers", [1, 2])

@@ -51,6 +51,15 @@ class SimulationReport:
         return self.problem.settings.condition_tags
 
 
+def _write_tables(problem: TuningProblem, terrain_dir, progress: bool | None) -> None:
+    """The terrain tables the rides need that are not written yet, counted as they are (with
+    many seeds, most of simulate's start-up)."""
+    from ..sim.evaluator import ensure_tables, missing_tables
+    with Progress(missing_tables(problem.settings, terrain_dir), "table", "terrain", enabled=progress,
+                  phase=True) as written:
+        ensure_tables(problem.settings, terrain_dir, on_table=written.count)
+
+
 def simulate_design(x, problem: TuningProblem, terrain_dir: str | Path, trace_seeds, trace_interval: float,
                     fmu_path=None, measured: Telemetry | None = None, progress: bool | None = None
                     ) -> SimulationReport:
@@ -63,7 +72,8 @@ def simulate_design(x, problem: TuningProblem, terrain_dir: str | Path, trace_se
         raise ValueError(f"unphysical design, not simulated: {unphysical}")
     trace_seeds = list(trace_seeds)
     rides = problem.settings.rides_per_point + len(trace_seeds)      # scored, then traced
-    # The progress starts once the worker is ready, so that the time left is the rides'.
+    _write_tables(problem, terrain_dir, progress)
+    # The rides' progress starts once the worker is ready, so that the time left is the rides'.
     with tasks.make_pool(problem.settings, terrain_dir, fmu_path, workers=1) as pool, \
             Progress(rides, "ride", "simulate", enabled=progress) as rides_done:
         future = tasks.submit_counting_rides(pool, rides_done.count, rides, tasks.inspect_in_worker, x,

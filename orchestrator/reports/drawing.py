@@ -159,3 +159,30 @@ def _stop(executor: ProcessPoolExecutor) -> None:
     for process in processes:
         process.join(5)
     executor.shutdown(wait=False, cancel_futures=True)
+
+
+class Counted:
+    """A drawer whose figures are counted on a progress (study/progress.py): each submitted one
+    grows the total, each drawn one is counted done."""
+
+    def __init__(self, drawer: Inline | FigurePool, progress):
+        self.drawer, self.progress = drawer, progress
+
+    def submit(self, function, *args, **kwargs):
+        self.progress.grow(1)
+        result = self.drawer.submit(function, *args, **kwargs)
+        if isinstance(result, Future):
+            result.add_done_callback(lambda _: self.progress.count(1))
+        else:
+            self.progress.count(1)
+        return result
+
+    def wait(self) -> None:
+        self.drawer.wait()
+
+    def __enter__(self):
+        self.drawer.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.drawer.__exit__(*exc)

@@ -41,6 +41,7 @@ from ..files import naming
 from .figures import (convergence_figures, data_profiles_figure_of_study, final_scores_figure, pareto_figure,
                       trace_figures)
 from .formatting import bullets, display_name, markdown_table, score_text, weighting_text
+from ..study.progress import Progress
 from ..study.reading import StudyResults, config_value, load_study, unmoved_runs
 from .pareto import pareto_front
 from .profiles import TAUS, study_profiles
@@ -48,20 +49,23 @@ from . import drawing, reweighted, sensitivity
 from .tables import Table1, table1, table2, table2_markdown
 
 
-def write_reports(study_dir, rank_method: str = "dense", workers: int | None = None) -> list[Path]:
+def write_reports(study_dir, rank_method: str = "dense", workers: int | None = None,
+                  progress: bool | None = False) -> list[Path]:
     """Regenerate every report of the study in ``study_dir/reports/``; returns the paths
     written. Raises NotAStudyError when ``study_dir`` has no evaluations.csv.
 
     The tables, notes and summary are made in this process; the figures are drawn side by
     side on ``workers`` processes (default: one per core; 1 draws them here, one after
     another). Either way the same files are written, the CSV and Markdown byte for byte
-    (reports/drawing.py)."""
+    (reports/drawing.py). progress: None to count the figures drawn as fits the terminal
+    (study/progress.py), False (the default) for silence."""
     drawer = drawing.drawer(workers)          # a bad count is an error before anything is read
     study = load_study(study_dir)
     out = study.directory / "reports"
     out.mkdir(parents=True, exist_ok=True)
-    with naming(out):        # pandas' and matplotlib's failed writes name no file
-        return _write_all(study, out, rank_method, drawer)
+    with naming(out), Progress(0, "figure", "report", enabled=progress, phase=True) as drawn:
+        # (naming: pandas' and matplotlib's failed writes name no file)
+        return _write_all(study, out, rank_method, drawing.Counted(drawer, drawn))
 
 
 def _write(path: Path, text: str) -> Path:

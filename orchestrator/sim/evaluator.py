@@ -29,13 +29,24 @@ from .outcomes import PointResult, RideOutcome, failed_point, mean_objectives, u
 TableKey = tuple[int, terrain.TerrainSpec]     # a terrain seed, and the terrain (at its speed)
 
 
-def ensure_tables(settings: EvaluationSettings, directory: str | Path) -> dict[TableKey, Path]:
-    """The table of every seed in every condition the settings score, written once under directory."""
+def ensure_tables(settings: EvaluationSettings, directory: str | Path, on_table=None) -> dict[TableKey, Path]:
+    """The table of every seed in every condition the settings score, written once under
+    directory; on_table(1), if given, follows each table written (a caller's progress)."""
     tables = {}
     for condition in settings.conditions:
-        paths = terrain.ensure_tables(settings.seeds, condition.terrain, directory)
-        tables.update({(seed, condition.terrain): path for seed, path in paths.items()})
+        for seed in settings.seeds:
+            written = on_table is not None and not terrain.table_path(seed, condition.terrain, directory).is_file()
+            [path] = terrain.ensure_tables([seed], condition.terrain, directory).values()
+            tables[seed, condition.terrain] = path
+            if written:
+                on_table(1)
     return tables
+
+
+def missing_tables(settings: EvaluationSettings, directory: str | Path) -> int:
+    """How many of the settings' tables ensure_tables would write."""
+    return sum(not terrain.table_path(seed, c.terrain, directory).is_file()
+               for c in settings.conditions for seed in settings.seeds)
 
 
 def solver_version_parameter(fmu: QuarterBikeFmu, version: int) -> dict[str, int]:

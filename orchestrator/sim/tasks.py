@@ -134,10 +134,12 @@ def submit_counting_rides(pool: GuardedPool, on_rides, rides: int, fn, /, *args,
     return future
 
 
-def evaluate_points(pool, points, on_rides=None, rides_per_point: int = 0, seeds=None) -> list[PointResult]:
+def evaluate_points(pool, points, on_rides=None, rides_per_point: int = 0, seeds=None,
+                    on_point=None) -> list[PointResult]:
     """Score points on the pool (on other terrain seeds than the pool's settings if given); a
     point that hung, or killed its worker on every attempt, becomes a recorded failure.
-    on_rides: counts their rides_per_point rides each as they finish (submit_counting_rides)."""
+    on_rides: counts their rides_per_point rides each as they finish (submit_counting_rides);
+    on_point(1) follows each point as it comes back (any executor's futures can say so)."""
     other_seeds = {} if seeds is None else {"seeds": tuple(seeds)}    # the pool's own seeds need no argument
     if on_rides is None:
         futures = [pool.submit(evaluate_in_worker, design.as_vector(x), **other_seeds) for x in points]
@@ -145,4 +147,7 @@ def evaluate_points(pool, points, on_rides=None, rides_per_point: int = 0, seeds
         futures = [submit_counting_rides(pool, on_rides, rides_per_point, evaluate_in_worker, design.as_vector(x),
                                          **other_seeds)
                    for x in points]
+    if on_point is not None:
+        for future in futures:
+            future.add_done_callback(lambda _: on_point(1))
     return [result_or(future, lambda lost, x=x: failed_point(x, str(lost))) for x, future in zip(points, futures)]

@@ -5,7 +5,9 @@ On a terminal: one bar (units done, their rate, time left) and, for a study on r
 one bar per run; they are cleared at the end, leaving nothing behind. Off a terminal (a
 log file, CI): a plain line at most every 10 % of the units or every 30 s, whichever comes
 first, with the units done of the total, the points simulated (where they are counted),
-the time elapsed and the time left. `enabled=False` (--no-progress) silences both.
+the time elapsed and the time left, and a last line at 100 %. A study's end (traces,
+holdout, sensitivity sweeps) is a phase of its own, `finishing`, counted in points.
+`enabled=False` (--no-progress) silences both.
 
 The counts may come from another thread (a pool's dispatcher reporting rides): a lock
 keeps the lines whole.
@@ -36,10 +38,11 @@ def duration_text(seconds: float) -> str:
 
 class Progress:
     """total units (unit: 'call', 'ride'), done_at_start of them already done (a resumed study).
-    counts_points: the line says how many points were simulated (simulated() counts them)."""
+    counts_points: the line says how many points were simulated (simulated() counts them).
+    phase: one step of a longer command, whose lines begin with its name ('finishing: ...')."""
 
     def __init__(self, total: int, unit: str, name: str, done_at_start: int = 0, enabled: bool | None = None,
-                 counts_points: bool = False, stream=None, clock=time.monotonic):
+                 counts_points: bool = False, stream=None, clock=time.monotonic, phase: bool = False):
         self.stream = stream or sys.stderr
         self.enabled = enabled is not False
         self.on_terminal = self.enabled and self.stream.isatty()
@@ -48,6 +51,7 @@ class Progress:
         self.total = total
         self.done_at_start = self.done = done_at_start
         self.counts_points = counts_points
+        self.name_text = f"{name}: " if phase else ""    # a phase names itself in its lines
         self.points = 0
         self.started = self.last_line_time = clock()
         self.last_line_done = self.done
@@ -80,9 +84,33 @@ class Progress:
             elif self._line_due():
                 self._line()
 
+    def expect(self, units: int) -> None:
+        """units more are about to be done, after the ones done: the total grows if they go
+        beyond it (work that shows itself as it goes, e.g. the bisection rounds of a sweep)."""
+        with self._lock:
+            self._grow(max(0, self.done + units - self.total))
+
+    def grow(self, units: int) -> None:
+        """units more to do, whatever is under way (work submitted as it is found, e.g. figures)."""
+        with self._lock:
+            self._grow(units)
+
+    def _grow(self, units: int) -> None:
+        if units > 0:
+            self.total += units
+            if self.overall is not None:
+                self.overall.total = self.total
+                self.overall.refresh()
+
+    def complete(self) -> None:
+        """The work is done (an estimate of its total may have been high): count it to the end."""
+        left = self.total - self.done
+        if left > 0:
+            self.count(left)
+
     def _line_due(self) -> bool:
         if self.done >= self.total:
-            return False              # the command's own finish line says it
+            return False              # close() says 100 %: the total may still grow (expect)
         every = max(1, round(LINE_EVERY_SHARE * self.total))
         return (self.done - self.last_line_done >= every
                 or self.clock() - self.last_line_time >= LINE_EVERY_SECONDS)
@@ -91,19 +119,26 @@ class Progress:
         now = self.clock()
         elapsed = now - self.started
         made = self.done - self.done_at_start
-        left_text = duration_text(elapsed / made * (self.total - self.done)) if made else "unknown"
+        if self.done >= self.total:
+            left_text = "done"
+        else:
+            left_text = f"about {duration_text(elapsed / made * (self.total - self.done))} left" if made \
+                else "time left unknown"
         points = f"{self.points} points simulated, " if self.counts_points else ""
         try:
-            print(f"progress: {self.done}/{self.total} {self.unit}s ({100 * self.done / self.total:.0f} %), "
-                  f"{points}{duration_text(elapsed)} elapsed, about {left_text} left",
-                  file=self.stream, flush=True)
+            print(f"progress: {self.name_text}{self.done}/{self.total} {self.unit}s "
+                  f"({100 * self.done / max(self.total, 1):.0f} %), {points}{duration_text(elapsed)} elapsed, "
+                  f"{left_text}", file=self.stream, flush=True)
         except OSError:               # stderr is gone (a closed pipe): the work goes on without it
             self.enabled = False
         self.last_line_time, self.last_line_done = now, self.done
 
     def close(self) -> None:
-        """Clear the bar; a count that comes later (a worker stopped on Ctrl-C) shows nothing."""
+        """The 100 % line off a terminal when all is done, or clear the bar; a count that comes
+        later (a worker stopped on Ctrl-C) shows nothing."""
         with self._lock:
+            if self.enabled and self.overall is None and self.done >= self.total > self.last_line_done:
+                self._line()
             self.enabled = False
             if self.overall is not None:
                 self.overall.close()

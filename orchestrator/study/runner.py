@@ -38,7 +38,7 @@ from . import config as study_config
 from . import holdout, results, sensitivity
 from .folder import StudyFolder
 from .planning import RunSpec, runs_of, search_of
-from .progress import StudyProgress
+from .progress import Progress, StudyProgress
 
 TRACE_INTERVAL = 1e-3     # s: the bests' traces, which the reports draw
 
@@ -195,7 +195,7 @@ class Study:
                         self._collect(in_flight, bar)
         finally:
             bar.close()
-        return self._finish(runs, executor)
+        return self._finish(runs, executor, progress)
 
     def _ask(self, run: Run, executor: Executor, in_flight: dict) -> None:
         batch = run.search.ask()
@@ -348,14 +348,21 @@ class Study:
         ordered = results.canonical_evaluations(rows, [s.run_id for s in self.specs])
         results.write_rows(self.evaluations_path, self.columns, ordered)
 
-    def _finish(self, runs: dict[str, Run], executor: Executor) -> list[dict]:
+    def _finish(self, runs: dict[str, Run], executor: Executor, progress: bool | None = None) -> list[dict]:
+        """runs.csv, then the study's end, counted as a phase of its own: each weighting's best
+        traced, scored on the holdout seeds, and swept."""
         self._rewrite(runs)
         summary = [self._run_row(run) for run in runs.values()]
         results.write_rows(self.directory / "runs.csv", results.RUN_COLUMNS, summary)
-        self._trace_best(summary, executor)
-        self._score_holdout(summary, executor)
-        if self.config["study"].get("sensitivity", True):
-            self._sweep_bests(summary, executor)
+        bests = self._weighting_bests(summary)
+        lacking = self._lacking_sweeps(bests)
+        total = len(bests) * (1 + bool(self.problem.holdout_seeds)) + \
+            sensitivity.points_to_score(lacking, self.problem, self.cache)
+        with Progress(total, "point", "finishing", enabled=progress, phase=True) as finishing:
+            self._trace_best(bests, executor, finishing)
+            self._score_holdout(bests, executor, finishing)
+            self._sweep_bests(lacking, executor, finishing)
+            finishing.complete()
         return summary
 
     def _run_row(self, run: Run) -> dict:
@@ -385,37 +392,44 @@ class Study:
                 bests[weights] = np.array([best[n] for n in design.NAMES])
         return bests
 
-    def _trace_best(self, summary: list[dict], executor: Executor) -> None:
+    def _trace_best(self, bests: dict, executor: Executor, progress: Progress) -> None:
         """Record the trace of each weighting's best design on the trace seed, and its static
         equilibrium, for the reports (which draw its figures and telemetry sheet from them)."""
         seed = self.problem.trace_seed
-        for weights, x in self._weighting_bests(summary).items():
+        for weights, x in bests.items():
             traced = executor.submit(tasks.trace_in_worker, x, seed, TRACE_INTERVAL)
             static = executor.submit(tasks.static_in_worker, x)
             results.write_best_trace(self.folder.traces_dir, weights, seed, traced.result(), static.result())
+            progress.count(1)
 
-    def _score_holdout(self, summary: list[dict], executor: Executor) -> None:
+    def _score_holdout(self, bests: dict, executor: Executor, progress: Progress) -> None:
         """holdout.csv: each weighting's best ridden on the holdout seeds (study/holdout.py)."""
         seeds = self.problem.holdout_seeds
-        holdout.score_bests(self.directory, self._weighting_bests(summary), self.problem,
-                            lambda points: tasks.evaluate_points(executor, points, seeds=seeds))
+        holdout.score_bests(self.directory, bests, self.problem,
+                            lambda points: self._score(points, executor, progress, seeds))
 
-    def _sweep_bests(self, summary: list[dict], executor: Executor) -> None:
-        """reports/sensitivity_<weighting>.csv around each weighting's best that has none yet (a
-        finished study is not swept again; its resume writes the ones it lacks). The sweep
-        points are not calls: they go to no optimizer and to neither evaluations.csv nor runs.csv."""
-        lacking = {w: x for w, x in self._weighting_bests(summary).items()
-                   if not sensitivity.csv_path(self.folder.reports_dir, w).exists()}
+    def _lacking_sweeps(self, bests: dict) -> dict:
+        """The bests with no reports/sensitivity_<weighting>.csv yet (none without [study] sensitivity):
+        a finished study is not swept again; its resume writes the ones it lacks."""
+        if not self.config["study"].get("sensitivity", True):
+            return {}
+        return {w: x for w, x in bests.items() if not sensitivity.csv_path(self.folder.reports_dir, w).exists()}
+
+    def _sweep_bests(self, lacking: dict, executor: Executor, progress: Progress) -> None:
+        """reports/sensitivity_<weighting>.csv around each lacking best. The sweep points are not
+        calls: they go to no optimizer and to neither evaluations.csv nor runs.csv."""
         if not lacking:
             return
-        tables = sensitivity.sweep_around(lacking, self.problem, lambda points: self._score(points, executor),
+        tables = sensitivity.sweep_around(lacking, self.problem, lambda points: self._score(points, executor, progress),
                                           known=self.cache)
         for weights, rows in tables.items():
             sensitivity.write_table(sensitivity.csv_path(self.folder.reports_dir, weights), rows)
 
-    def _score(self, points: list[np.ndarray], executor: Executor) -> list[PointResult]:
-        """Points scored on the study's executor, all submitted at once; a lost one is a failure."""
-        scored = tasks.evaluate_points(executor, points)
+    def _score(self, points: list[np.ndarray], executor: Executor, progress: Progress, seeds=None) -> list[PointResult]:
+        """Points scored on the study's executor (on other seeds if given), all submitted at once,
+        each counted on progress as it comes back; a lost one is a failure."""
+        progress.expect(len(points))
+        scored = tasks.evaluate_points(executor, points, seeds=seeds, on_point=progress.count)
         for point in scored:
             point.rides = []           # as the cache keeps them: the table needs none
         return scored

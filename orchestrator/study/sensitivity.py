@@ -192,6 +192,14 @@ def score_designs(points, scorer, known=None) -> dict[tuple, PointResult]:
     return scored
 
 
+def points_to_score(designs_by_weighting: dict, problem: TuningProblem, known=None) -> int:
+    """How many designs sweep_around scores on its grids (known and unphysical ones are not
+    scored); its bisection adds more as it goes."""
+    known = known or {}
+    points = {design_key(p): p for x in designs_by_weighting.values() for p in sweep_designs(x, sweeps(x, problem))}
+    return sum(1 for key, p in points.items() if key not in known and not design.unphysical_reason(p))
+
+
 # ---- The limits a point breaks ----------------------------------------------------------------
 
 def broken_keys(point: PointResult, problem: TuningProblem) -> frozenset[str]:

@@ -143,15 +143,19 @@ def spec_key(spec: TerrainSpec) -> str:
     return "terrain-" + hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def table_path(seed: int, spec: TerrainSpec, directory: str | Path) -> Path:
+    """Where ensure_tables keeps seed's table (absolute: the FMU resolves relative names elsewhere)."""
+    return Path(directory).resolve() / spec_key(spec) / f"seed_{seed:04d}.csv"
+
+
 def ensure_tables(seeds, spec: TerrainSpec, directory: str | Path) -> dict[int, Path]:
     """The table file of every seed under directory, written once and then reused.
 
     Files are written under a temporary name and renamed, so a reader in another
     process never sees half a table."""
-    folder = Path(directory).resolve() / spec_key(spec)   # absolute: the FMU resolves relative names elsewhere
     paths = {}
     for seed in seeds:
-        path = folder / f"seed_{seed:04d}.csv"
+        path = table_path(seed, spec, directory)
         if not path.is_file():
             partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
             write_table(partial, *table(seed, spec))
