@@ -171,8 +171,8 @@ class Counted:
     def submit(self, function, *args, **kwargs):
         self.progress.grow(1)
         result = self.drawer.submit(function, *args, **kwargs)
-        if isinstance(result, Future):
-            result.add_done_callback(lambda _: self.progress.count(1))
+        if isinstance(result, Future):      # a figure that failed is not counted as drawn
+            result.add_done_callback(lambda done: done.exception() is None and self.progress.count(1))
         else:
             self.progress.count(1)
         return result

@@ -146,7 +146,9 @@ class Progress:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, kind, error, traceback):
+        if kind is not None:          # the work failed: no 100 % line
+            self.enabled = False
         self.close()
 
 
