@@ -3,12 +3,11 @@ key, holdout.csv, Table 2's columns, and the rule that the holdout never enters 
 from __future__ import annotations
 
 import csv
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
 
+from helpers import run_config
 from orchestrator import cli
 from orchestrator.study import config, holdout
 
@@ -32,9 +31,7 @@ duration = 2.0
 def run_study(tmp_path, fmu_path, name, holdout_line=""):
     path = tmp_path / f"{name}.toml"
     path.write_text(SMALL.format(name=name, out=tmp_path, fmu=fmu_path, holdout=holdout_line))
-    done = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--config", str(path), "--no-progress"],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
+    run_config(path)
     return tmp_path / name
 
 

@@ -5,8 +5,6 @@ and that fmpy's simulate_ssp runs with each set (docs/ssp.md)."""
 from __future__ import annotations
 
 import io
-import subprocess
-import sys
 import zipfile
 
 import numpy as np
@@ -16,6 +14,7 @@ from fmpy import simulate_fmu
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
+from helpers import run_config
 from orchestrator import cli, design, terrain
 from orchestrator.reports import load_study, table2
 from orchestrator.reports import ssp
@@ -56,9 +55,7 @@ def study(fmu_path, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ssp")
     config = tmp / "tiny.toml"
     config.write_text(TINY.format(out=tmp / "results", fmu=fmu_path))
-    done = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--config", str(config), "--no-progress"],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
+    run_config(config)
     return tmp / "results" / "ssp-tiny"
 
 

@@ -9,8 +9,6 @@ fmpy's simulate_ssp do not, and the tests pin down how they refuse.
 The engines are imported, not probed: an engine that is not installed fails these tests."""
 from __future__ import annotations
 
-import subprocess
-import sys
 import zipfile
 
 import pytest
@@ -23,6 +21,7 @@ from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy._internal import get_last_error_message
 
+from helpers import run_config
 from orchestrator import cli
 from orchestrator.reports import ssp
 from orchestrator.sim.evaluator import Evaluator
@@ -64,9 +63,7 @@ def study(fmu_path, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ssp-engines")
     config = tmp / "small.toml"
     config.write_text(SMALL.format(out=tmp / "results", fmu=fmu_path))
-    done = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--config", str(config), "--no-progress"],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
+    run_config(config)
     return tmp / "results" / "ssp-engines"
 
 
