@@ -378,7 +378,7 @@ def convergence_figure(histories: Mapping[str, tuple[Sequence[int], Sequence[flo
     ax.grid(True, which="minor", alpha=0.12)
     if handles:
         # Outside the axes, right of them: it hides no curve's end.
-        fig.legend(handles=handles, loc="outside right upper", fontsize="small")
+        fig.legend(handles=handles, loc="outside right center", fontsize="small")   # clear of the title
     if not values.size:
         ax.text(0.5, 0.5, "no finite score", transform=ax.transAxes, ha="center", va="center",
                 color="0.4")
