@@ -1,5 +1,6 @@
 """The package's layout holds: no import cycle between the orchestrator's modules, and the
-layers import downwards only (the reports never import the simulation)."""
+layers import downwards only (the reports never import the simulation), counting the imports
+inside functions too. The README's table lists the layers in the same order, bottom first."""
 from __future__ import annotations
 
 import ast
@@ -21,11 +22,12 @@ def modules() -> dict[str, Path]:
     return {module_name(p): p for p in PACKAGE.rglob("*.py")}
 
 
-def top_level_imports(name: str, path: Path, known: set[str]) -> set[str]:
-    """The orchestrator modules a module imports when it is loaded (not inside functions)."""
+def imports(name: str, path: Path, known: set[str]) -> set[str]:
+    """The orchestrator modules a module imports, when it is loaded or inside its functions
+    (an import kept inside a function, e.g. to load without fmpy, still depends on its target)."""
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
     found = set()
-    for node in ast.parse(path.read_text()).body:
+    for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom):
             base = package
             for _ in range(node.level - 1):
@@ -43,7 +45,7 @@ def top_level_imports(name: str, path: Path, known: set[str]) -> set[str]:
 
 def graph() -> dict[str, set[str]]:
     known = modules()
-    return {name: top_level_imports(name, path, set(known)) for name, path in known.items()}
+    return {name: imports(name, path, set(known)) for name, path in known.items()}
 
 
 def layer(name: str) -> int:
@@ -88,3 +90,14 @@ def test_the_graph_sees_the_imports_it_checks():
     assert "orchestrator.study.results" in edges["orchestrator.study.reading"]
     assert "orchestrator.sim.fmu" in edges["orchestrator.sim.evaluator"]
     assert layer("orchestrator.sim.fmu") > layer("orchestrator.reports.figures")
+    assert "orchestrator.sim.tasks" in edges["orchestrator.analysis.compare"]   # imported inside a function
+
+
+def test_the_readmes_table_lists_the_layers_bottom_first():
+    """Each row of the README's layer table names its modules; their layers rise row by row."""
+    readme = (PACKAGE.parent / "README.md").read_text()
+    table = readme.split("The orchestrator is in layers", 1)[1].split("\n\n", 2)[1]
+    rows = [line for line in table.splitlines() if line.startswith("| `orchestrator/")]
+    named = [line.split("`")[1].removesuffix(".py").removesuffix("/").replace("/", ".") for line in rows]
+    levels = [layer(name) for name in named]
+    assert len(rows) >= 7 and levels == sorted(levels, reverse=True), list(zip(named, levels))
