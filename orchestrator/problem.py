@@ -108,7 +108,7 @@ def ride_name(seed: int, condition: "RideCondition | None" = None) -> str:
 @dataclass(frozen=True)
 class ModelConstants:
     """The model's fixed parameters (SI), passed to the FMU under these names. The defaults
-    are variables.def's start values: tests/test_model_constants.py ties them together."""
+    are variables.def's start values: tests/test_physics_mirror.py ties them together."""
     m1: float = 50.0
     m2: float = 5.0
     g: float = 9.81

@@ -231,28 +231,25 @@ def _judgement_notes(settings: EvaluationSettings, study: str | None, given: boo
 
 def compare_tunings(inputs, out_dir, rescore_seeds=None, fmu_path=None, workers=None, all_runs=False,
                     problem: TuningProblem | None = None, progress: bool | None = None) -> CompareResult:
-    """Compare the tunings of ``inputs`` and write comparison.csv/.md/.png and
-    comparison_telemetry.png into ``out_dir``; when two or more inputs are study directories
-    (with an evaluations.csv), write_comparison adds comparison_profiles.csv/.png, their runs'
-    data profiles (reports/comparison.py, ``CompareResult.profiles``).
+    """Compare the tunings of ``inputs``: the result that reports/comparison.py writes as
+    comparison.csv/.md/.png, comparison_telemetry.png and, when two or more inputs are study
+    directories, their runs' data profiles (``CompareResult.profiles``).
 
-    Every tuning gets its rider summary (sag and static tire compression from the FMU's
-    static equilibrium, damping ratios) and is evaluated on the judging seeds
-    (``rescore_seeds`` when given, else the seeds of ``settings``): the means per run of its
-    ride events, and whether it is plausible by ``settings.plausibility`` (with the reasons
-    when not); when ``settings.constraint_limits`` sets any limit, also the limits it sits
-    on or beyond (``active_limits``). With ``rescore_seeds`` (e.g. ``range(101, 121)``) the
-    same evaluation gives its scores there: ground following, ride comfort, penalty, the
-    score for its own weighting and the change against its saved score. ``settings`` gives
-    the model, solver, terrain and limits; by default those of the first study input with a
-    config.toml, else EvaluationSettings(). Each tuning is also traced, every
-    TRACE_INTERVAL, on the first TELEMETRY_SEEDS rescoring seeds (else on the first seed of
-    ``settings``) for its telemetry (``CompareResult.telemetry``).
-    ``problem`` (default: the first study's, see above) gives the settings.
-    Points are scored in guarded worker processes
-    (``workers``: default one per core, at most one per tuning); terrain tables go to
-    ``out_dir/terrain``. ``progress``: None to show the scoring rides done as fits the
-    terminal (study/progress.py), False for none."""
+    ``problem`` gives the model, solver, terrain and limits; by default the first study
+    input's (its config.toml), else TuningProblem(). Every tuning gets its rider summary (sag
+    and static tire compression from the FMU's static equilibrium, damping ratios) and is
+    evaluated once on the judging seeds (``rescore_seeds`` when given, else the problem's):
+    the means per run of its ride events, whether it is plausible by the problem's
+    plausibility rules (with the reasons when not) and, when the problem has [constraints]
+    limits, the limits it sits on or beyond (``active_limits``). With ``rescore_seeds`` (e.g.
+    ``range(101, 121)``) the same evaluation gives its scores there: ground following, ride
+    comfort, penalty, the score for its own weighting and, where the saved score is of the
+    same problem but for its seeds, the change (``saved_on`` and ``rescored_on`` say what
+    each was computed on). Each tuning is also traced, every TRACE_INTERVAL, on the first
+    TELEMETRY_SEEDS judging seeds for its telemetry (``CompareResult.telemetry``). Points are
+    scored in guarded worker processes (``workers``: default one per core, at most one per
+    tuning); terrain tables go to ``out_dir/terrain``. ``progress``: None to show the scoring
+    rides done as fits the terminal (study/progress.py), False for none."""
     from ..sim import tasks     # here, not above: the reports import this module without fmpy
     tunings, origins = tunings_and_origins(inputs, all_runs)
     inputs = [inputs] if isinstance(inputs, (str, os.PathLike)) else list(inputs)

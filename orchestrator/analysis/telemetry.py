@@ -239,7 +239,7 @@ def analyse(traces: list[pd.DataFrame], x, model, label: str,
             sag_percent: float | None = None, failure: RideFailure | None = None) -> Telemetry:
     """Telemetry of design x over its traces (the FMU's outputs, columns time, x1, v_net, gap).
 
-    model gives m1 and m2 (kg), e.g. evaluation.ModelConstants. sag_percent is the static
+    model gives m1 and m2 (kg), e.g. problem.ModelConstants. sag_percent is the static
     sag; by default the travel at the first sample of the first trace, which is the static
     equilibrium when the runs start in it (start_mode 'equilibrium'). failure, if given, is
     that of a traced ride that stopped early; it is kept with the numbers (the tables are
