@@ -12,3 +12,10 @@ def run_config(config: Path, *flags: str) -> subprocess.CompletedProcess:
                            *flags], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     return done
+
+
+def cli(*args, timeout: float = 600, **options) -> subprocess.CompletedProcess:
+    """`python -m orchestrator *args` in a process of its own, its output captured as text;
+    options go to subprocess.run (cwd, env)."""
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, **options)

@@ -2,13 +2,12 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import cli
 from orchestrator import design, terrain
 
 
@@ -18,11 +17,6 @@ EVENT_COLUMNS = ["rim_strikes", "rim_time", "bottom_outs", "bottom_time", "top_o
 EXPECTED_EVENTS = {"event_seeds", "rim_strikes", "rim_time", "rim_time_percent", "bottom_outs",
                    "top_outs", "airborne_time", "airborne_percent", "max_travel_used_percent",
                    "max_tire_compression_percent"}
-
-
-def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)],
-                          capture_output=True, text=True, timeout=300, cwd=cwd)
 
 
 @pytest.mark.slow

@@ -3,14 +3,13 @@ and RC are the weighted means of its means on each; without it nothing changes."
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import cli as run_cli
 from orchestrator import design, terrain
 from orchestrator.problem import EvaluationSettings, MixedTerrain, ride_name
 from orchestrator.sim.evaluator import Evaluator
@@ -42,8 +41,7 @@ terrains = [
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
-                          text=True, timeout=600, cwd=ROOT)
+    return run_cli(*args, cwd=ROOT)
 
 
 def mix_settings(**changes) -> EvaluationSettings:

@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import pandas as pd
 import pytest
 
+from helpers import cli
 from orchestrator import design
 from orchestrator.problem import EvaluationSettings
 from orchestrator.sim import tasks
@@ -259,11 +260,6 @@ def test_a_callback_per_ride_changes_no_number(fmu_path, tmp_path):
 
 
 # ---- the commands, off a terminal ------------------------------------------------------------
-
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
-                          text=True, timeout=600)
-
 
 def progress_lines(stderr: str) -> list[str]:
     assert "\r" not in stderr and "\x1b" not in stderr

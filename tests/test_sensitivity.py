@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import cli
 from orchestrator import design, limits, physics
 from orchestrator.problem import TuningProblem
 from orchestrator.sim.outcomes import PointResult
@@ -404,11 +405,6 @@ duration = 4.0
 bounds.k2 = [46.0, 131.0]
 sag_percent = [25.0, 35.0]
 """
-
-
-def cli(*args, **kwargs):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
-                          text=True, timeout=600, **kwargs)
 
 
 def without_wall_time(path):

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import shutil
-import subprocess
-import sys
 import tomllib
 import zipfile
 from pathlib import Path
@@ -20,6 +18,7 @@ from types import SimpleNamespace
 import pandas as pd
 import pytest
 
+from helpers import cli
 from orchestrator import terrain
 from orchestrator.problem import DEFAULT_RTOL, SolverSettings
 from orchestrator.sim.evaluator import solver_version_parameter
@@ -28,11 +27,6 @@ from orchestrator.study.folder import StudyFolder
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "solver1_study"
 TABLES = ("table1.csv", "table1.md", "table2.csv", "table2.md", "pareto.csv", "reweighted.csv")
-
-
-def cli(*args, **kwargs):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
-                          text=True, timeout=600, **kwargs)
 
 
 def comparable(path: Path) -> pd.DataFrame:

@@ -5,8 +5,6 @@ from __future__ import annotations
 import itertools
 import math
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +12,7 @@ import pandas as pd
 import pytest
 
 from compare_helpers import run_compare
+from helpers import cli
 from orchestrator.analysis import compare
 from orchestrator.reports import comparison
 from orchestrator.study import config
@@ -45,11 +44,6 @@ fmu = "{fmu}"
 seeds = [1, 2]
 speeds = {speeds}
 """
-
-
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
-                          text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import cli
 from orchestrator.study import results
 from orchestrator import design
 
@@ -37,11 +38,6 @@ def write_config(tmp_path, fmu_path, name="small", budget=30, out=None, preset="
     path.write_text(SMALL.format(name=name, out=out or tmp_path / "results", budget=budget, fmu=fmu_path)
                     + f'\n[optimizers]\nhyperparameters = "{preset}"\n')
     return path
-
-
-def cli(*args, **kwargs):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True,
-                          text=True, timeout=600, **kwargs)
 
 
 def comparable(path):

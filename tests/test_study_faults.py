@@ -17,6 +17,7 @@ import pandas as pd
 import psutil
 import pytest
 
+from helpers import cli as run_cli
 from orchestrator.study import config
 from orchestrator import problem
 from orchestrator.sim import evaluator, outcomes, tasks
@@ -60,8 +61,7 @@ def without_reports(args) -> list[str]:
 
 
 def cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *without_reports(args)], capture_output=True,
-                          text=True, timeout=timeout)
+    return run_cli(*without_reports(args), timeout=timeout)
 
 
 def start(*args):

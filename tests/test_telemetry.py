@@ -3,13 +3,12 @@ travel parser, and `simulate --telemetry-file` from the command line."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import cli
 from orchestrator.analysis import telemetry
 from orchestrator import design
 from orchestrator.problem import ModelConstants
@@ -245,11 +244,6 @@ def test_measured_record_has_bottom_outs_but_no_airtime():
 
 
 # --------------------------------------------------------------------------- command line
-
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
-
 
 @pytest.mark.slow
 def test_simulate_writes_the_telemetry_sheet_against_a_measured_ride(fmu_path, tmp_path):
