@@ -160,6 +160,8 @@ class Fmi3Calls:
         self.c = self.slave.component
         self._flags = [fmi3Boolean() for _ in range(3)]    # eventHandlingNeeded, terminate, earlyReturn
         self._reached = fmi3Float64(0.0)
+        # doStep's four outputs, made once: a trace takes one doStep per sample.
+        self._step_outputs = (*(ctypes.byref(flag) for flag in self._flags), ctypes.byref(self._reached))
 
     def reset(self):
         self.slave.fmi3Reset(self.c)
@@ -179,8 +181,7 @@ class Fmi3Calls:
         self.slave.fmi3ExitInitializationMode(self.c)
 
     def do_step(self, time: float, step: float):
-        self.slave.fmi3DoStep(self.c, time, step, True, *(ctypes.byref(f) for f in self._flags),
-                              ctypes.byref(self._reached))
+        self.slave.fmi3DoStep(self.c, time, step, True, *self._step_outputs)
 
     def get_reals(self, refs, buffer):
         self.slave.fmi3GetFloat64(self.c, refs, len(refs), buffer, len(buffer))
